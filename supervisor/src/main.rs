@@ -1,1 +1,44 @@
-fn main() {}
+//! `eha`: the EHA emulator's command-line tool and supervisor.
+
+mod error;
+mod tools;
+
+use clap::{Parser, Subcommand};
+
+/// Real-time emulator of an electro-hydrostatic actuator (EHA) test bench: plant and controller processes on
+/// hard-periodic loops over zero-copy iceoryx2 channels, under a supervisor with a latched safety interlock.
+#[derive(Debug, Parser)]
+#[command(name = "eha", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Check this machine for real-time work: kernel, scheduling rights, memory locking, clocks, and a
+    /// measured 2-second wake-up latency of a bare 10 kHz loop.
+    Doctor(tools::doctor::DoctorArgs),
+    /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop.
+    Bench(tools::bench::BenchArgs),
+    /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
+    Aero(tools::aero::AeroArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Doctor(a) => tools::doctor::run(a),
+        Command::Bench(a) => tools::bench::run(a),
+        Command::Aero(a) => tools::aero::run(a),
+    };
+    let code = match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("eha: error: {e}");
+            e.exit_code()
+        }
+    };
+    std::process::exit(code);
+}
+

@@ -1,0 +1,9 @@
+//! The periodic executor. It knows nothing about the EHA (DESIGN.md section 6).
+//!
+//! - [`clock`]: the clock abstraction, monotonic (CLOCK_MONOTONIC, clock_nanosleep TIMER_ABSTIME) or logical.
+//! - [`schedule`]: all period, release, rate-group, overrun and stall arithmetic, in one place.
+//! - [`executor`]: the loop driver that waits for releases, applies the policies and keeps the timing records.
+//! - [`rt_setup`]: real-time setup of a process (SCHED_FIFO, affinity, mlockall, prefault, timer slack),
+//!   each step verified by reading the state back from the OS.
+
+pub mod rt_setup;
