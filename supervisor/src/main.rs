@@ -1,6 +1,7 @@
 //! `eha`: the EHA emulator's command-line tool and supervisor.
 
 mod error;
+mod outputs;
 mod tools;
 
 use clap::{Parser, Subcommand};
@@ -41,4 +42,3 @@ fn main() {
     };
     std::process::exit(code);
 }
-

@@ -6,4 +6,8 @@
 //! - [`rt_setup`]: real-time setup of a process (SCHED_FIFO, affinity, mlockall, prefault, timer slack),
 //!   each step verified by reading the state back from the OS.
 
+pub mod clock;
+pub mod events;
+pub mod executor;
 pub mod rt_setup;
+pub mod schedule;

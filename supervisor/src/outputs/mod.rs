@@ -1,0 +1,3 @@
+//! Outputs: run directories (and later traces, reports, plots).
+
+pub mod run_dir;
