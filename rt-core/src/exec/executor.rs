@@ -31,18 +31,12 @@ pub const MAX_RATE_GROUPS: usize = 8;
 /// The longest spin a sleep-then-spin wait may use: spinning is bounded, and never long.
 pub const MAX_SPIN_MARGIN_NS: u64 = 100_000;
 
-/// Per-cycle record flags (in [`CycleRecord::flags`]).
+/// Per-cycle record flags (in [`CycleRecord::flags`]), defined once with the record in the `latency` crate.
 pub mod flags {
-    /// This tick woke a period or more after its release (a stall; the policy's decision was taken on it).
-    pub const STALLED: u32 = 1 << 0;
-    /// Run back-to-back after a stall under the catch-up policy; it did not wait for its release.
-    pub const CAUGHT_UP: u32 = 1 << 1;
-    /// Ticks before this one were skipped (skip-to-latest).
-    pub const SKIPPED_BEFORE: u32 = 1 << 2;
-    /// The anchor moved at this tick (re-anchor): later releases are shifted by this tick's lateness.
-    pub const REANCHORED: u32 = 1 << 3;
-    /// The tick started before the next release and ended after it.
-    pub const OVERRUN: u32 = 1 << 4;
+    pub use latency::record::{
+        FLAG_CAUGHT_UP as CAUGHT_UP, FLAG_OVERRUN as OVERRUN, FLAG_REANCHORED as REANCHORED,
+        FLAG_SKIPPED_BEFORE as SKIPPED_BEFORE, FLAG_STALLED as STALLED,
+    };
 }
 
 /// How a loop waits for its release.
