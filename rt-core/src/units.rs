@@ -76,9 +76,7 @@ pub fn parse_duration_ns(text: &str) -> Result<u64, DurationError> {
             continue;
         }
         place /= 10;
-        total = total
-            .checked_add(digit * place)
-            .ok_or_else(overflow)?;
+        total = total.checked_add(digit * place).ok_or_else(overflow)?;
     }
     Ok(total)
 }
@@ -93,7 +91,7 @@ impl fmt::Display for Ns {
             return f.write_str("0s");
         }
         for (unit, k) in UNITS.iter().rev() {
-            if self.0 % k == 0 {
+            if self.0.is_multiple_of(*k) {
                 return write!(f, "{}{}", self.0 / k, unit);
             }
         }
@@ -122,18 +120,36 @@ mod tests {
         assert_eq!(parse_duration_ns("0.1s"), Ok(100_000_000));
         assert_eq!(parse_duration_ns(".5us"), Ok(500));
         assert_eq!(parse_duration_ns("1.0ns"), Ok(1));
-        assert!(matches!(parse_duration_ns("1.5ns"), Err(DurationError::NotWholeNs(_))));
+        assert!(matches!(
+            parse_duration_ns("1.5ns"),
+            Err(DurationError::NotWholeNs(_))
+        ));
     }
 
     #[test]
     fn refuses_malformed() {
         assert_eq!(parse_duration_ns(""), Err(DurationError::Empty));
-        assert!(matches!(parse_duration_ns("100"), Err(DurationError::NoUnit(_))));
-        assert!(matches!(parse_duration_ns("10 parsecs"), Err(DurationError::UnknownUnit(_))));
-        assert!(matches!(parse_duration_ns("abc"), Err(DurationError::Malformed(_)) | Err(DurationError::UnknownUnit(_))));
-        assert!(matches!(parse_duration_ns("1.2.3s"), Err(DurationError::Malformed(_))));
-        assert!(matches!(parse_duration_ns("-5s"), Err(_)));
-        assert!(matches!(parse_duration_ns("99999999999999999999h"), Err(DurationError::Overflow(_))));
+        assert!(matches!(
+            parse_duration_ns("100"),
+            Err(DurationError::NoUnit(_))
+        ));
+        assert!(matches!(
+            parse_duration_ns("10 parsecs"),
+            Err(DurationError::UnknownUnit(_))
+        ));
+        assert!(matches!(
+            parse_duration_ns("abc"),
+            Err(DurationError::Malformed(_)) | Err(DurationError::UnknownUnit(_))
+        ));
+        assert!(matches!(
+            parse_duration_ns("1.2.3s"),
+            Err(DurationError::Malformed(_))
+        ));
+        assert!(parse_duration_ns("-5s").is_err());
+        assert!(matches!(
+            parse_duration_ns("99999999999999999999h"),
+            Err(DurationError::Overflow(_))
+        ));
     }
 
     #[test]

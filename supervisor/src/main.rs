@@ -27,7 +27,10 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => exit_on_usage_error(e),
+    };
     let result = match &cli.command {
         Command::Doctor(a) => tools::doctor::run(a),
         Command::Bench(a) => tools::bench::run(a),
@@ -41,4 +44,22 @@ fn main() {
         }
     };
     std::process::exit(code);
+}
+
+/// Help and version go to stdout with exit 0; any other command-line error is one line on stderr, exit 2.
+fn exit_on_usage_error(e: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        e.exit();
+    }
+    let text = e.to_string();
+    let first = text.lines().next().unwrap_or("invalid arguments");
+    let first = first.strip_prefix("error: ").unwrap_or(first);
+    eprintln!("eha: error: {first} (see eha --help)");
+    std::process::exit(error::EXIT_INVALID);
 }

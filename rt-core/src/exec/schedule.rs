@@ -90,7 +90,7 @@ pub struct RateGroup {
 impl RateGroup {
     /// A group of period `group_ns` on a base of `base_ns`; the ratio must be a whole number.
     pub fn new(base_ns: u64, group_ns: u64, phase_ticks: u64) -> Result<Self, ScheduleError> {
-        if base_ns == 0 || group_ns == 0 || group_ns % base_ns != 0 {
+        if base_ns == 0 || group_ns == 0 || !group_ns.is_multiple_of(base_ns) {
             return Err(ScheduleError::NotAMultiple { base_ns, group_ns });
         }
         Self::every(group_ns / base_ns, phase_ticks)

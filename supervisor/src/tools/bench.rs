@@ -38,22 +38,42 @@ pub struct BenchArgs {
     #[arg(long = "loop")]
     pub loop_part: bool,
     /// Loop period (e.g. 100us, 50us).
-    #[arg(long, default_value = "100us", value_name = "DURATION")]
+    #[arg(
+        long,
+        default_value = "100us",
+        value_name = "DURATION",
+        allow_hyphen_values = true
+    )]
     pub period: String,
     /// Total measuring time, shared by the loops.
-    #[arg(long, default_value = "10s", value_name = "DURATION")]
+    #[arg(
+        long,
+        default_value = "10s",
+        value_name = "DURATION",
+        allow_hyphen_values = true
+    )]
     pub duration: String,
     /// Length of one slice of the rotation.
-    #[arg(long, default_value = "500ms", value_name = "DURATION")]
+    #[arg(
+        long,
+        default_value = "500ms",
+        value_name = "DURATION",
+        allow_hyphen_values = true
+    )]
     pub slice: String,
     /// CPU to run on (default: the last CPU, where the real-time processes run).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_hyphen_values = true)]
     pub cpu: Option<String>,
     /// SCHED_FIFO priority, 1-99 (a one-line warning and SCHED_OTHER where not permitted).
-    #[arg(long, default_value = "80", value_name = "P")]
+    #[arg(
+        long,
+        default_value = "80",
+        value_name = "P",
+        allow_hyphen_values = true
+    )]
     pub priority: String,
     /// Also measure the executor with sleep-then-spin: sleep to release minus MARGIN, then spin (bounded).
-    #[arg(long, value_name = "MARGIN")]
+    #[arg(long, value_name = "MARGIN", allow_hyphen_values = true)]
     pub spin: Option<String>,
     /// Output directory (must not exist). Default: runs/<UTC time>-bench-loop.
     #[arg(long, value_name = "DIR")]
@@ -80,7 +100,8 @@ pub struct ArmResult {
     pub name: &'static str,
     pub description: &'static str,
     pub slices: u64,
-    pub cycles_expected: u64,
+    /// Wake-ups measured (cyclictest's loops); missed periods come on top and are counted.
+    pub wakes_expected: u64,
     pub wake_latency: Summary,
     /// Execution time of the (empty) tick body plus the executor's bookkeeping, for executor arms.
     pub exec_time: Option<Summary>,
@@ -359,7 +380,10 @@ fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
     let cycles_per_slice = cfg.slice_ns / cfg.period_ns;
     let rounds = (cfg.duration_ns / cfg.slice_ns / n_arms).max(1);
     let defs = arm_defs(cfg);
-    let mut totals: Vec<LatencyHist> = defs.iter().map(|_| LatencyHist::new(HIST_HIGHEST_NS)).collect();
+    let mut totals: Vec<LatencyHist> = defs
+        .iter()
+        .map(|_| LatencyHist::new(HIST_HIGHEST_NS))
+        .collect();
     let mut slice_counts = vec![0u64; defs.len()];
     // Everything the loops use is allocated here, before the first slice.
     let mut slice_hist = LatencyHist::new(HIST_HIGHEST_NS);
@@ -414,7 +438,7 @@ fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
             name,
             description,
             slices: slice_counts[i],
-            cycles_expected: slice_counts[i] * cycles_per_slice,
+            wakes_expected: slice_counts[i] * cycles_per_slice,
             wake_latency: hist.summary(),
             exec_time: (i > 0).then(|| exec_times[i].summary()),
             hist,
@@ -451,11 +475,13 @@ fn new_executor(period_ns: u64, wait: WaitStrategy) -> Executor<MonotonicClock> 
 }
 
 /// One slice of the executor's loop: the same release arithmetic and bookkeeping a real-time process uses.
-fn run_executor_slice(exec: &mut Executor<MonotonicClock>, cycles: u64) {
+/// Like the bare loop (cyclictest's `-l`), a slice is `wakes` wake-ups; skipped periods come on top, counted.
+fn run_executor_slice(exec: &mut Executor<MonotonicClock>, wakes: u64) {
     exec.reset_records();
     let anchor = exec.clock().now_ns() + exec.timeline().period_ns;
-    exec.start(anchor, 0, Some(cycles));
-    while let Some(tick) = exec.next_tick() {
+    exec.start(anchor, 0, None);
+    while exec.counters().ran < wakes {
+        let Some(tick) = exec.next_tick() else { break };
         exec.finish(&tick);
     }
 }
