@@ -9,18 +9,18 @@ use rt_core::exec::schedule::{Decision, RateGroup, StallPolicy};
 const T: u64 = 100_000; // 10 kHz
 const A: u64 = 1_000_000; // anchor
 
-/// One run of `n` ticks under `policy`; `script(k)` says how long tick k's body takes and how late the wake
-/// after it is. Returns (index, kind) of every tick run, and the executor.
-fn run_scripted(
-    policy: StallPolicy,
-    n: u64,
-    script: impl Fn(u64) -> (u64, u64),
-) -> (
+/// What a scripted run did: (index, kind) of every tick run, the counters, the anchor changes, and
+/// (tick, release, wake, flags) of every cycle record.
+type Outcome = (
     Vec<(u64, TickKind)>,
     Counters,
     Vec<AnchorChange>,
     Vec<(u64, u64, u64, u32)>,
-) {
+);
+
+/// One run of `n` ticks under `policy`; `script(k)` says how long tick k's body takes and how late the wake
+/// after it is. Returns (index, kind) of every tick run, and the executor.
+fn run_scripted(policy: StallPolicy, n: u64, script: impl Fn(u64) -> (u64, u64)) -> Outcome {
     let clock = LogicalClock::new(0);
     let cfg = ExecConfig::new(T).with_phase_ns(0).with_policy(policy);
     let mut exec = Executor::new(&clock, cfg).unwrap();
