@@ -1,0 +1,98 @@
+//! The controller's tick allocates nothing (DESIGN.md section 8): a counting global allocator over the
+//! system one counts the allocations made on this thread while the closed loop runs.
+
+mod common;
+
+use common::{Plant, PlantParams, DEG};
+use control_proc::{Controller, ControllerConfig, NominalModel};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    // Only the measuring thread counts (the test harness has threads of its own).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count_during(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.load(Ordering::Relaxed) - before
+}
+
+#[test]
+fn the_counter_counts() {
+    // The allocator really counts (or the test below could never fail).
+    let n = count_during(|| {
+        let v: Vec<u64> = Vec::with_capacity(16);
+        std::hint::black_box(&v);
+    });
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn tick_does_not_allocate() {
+    let nominal = NominalModel::default();
+    let cfg = ControllerConfig::default();
+    let mut plant = Plant::trimmed(PlantParams::default(), 4.0 * DEG);
+    let mut ctrl = Controller::trimmed(&nominal, &cfg, &plant.operating_point()).unwrap();
+    let mut u_prev = ctrl.tick(0, &plant.sample(0, 4.0 * DEG));
+    // A step, the slow loops, saturations, then a fault and the safe state: every path of the tick.
+    let n = count_during(|| {
+        for k in 1..8000u64 {
+            let sp = if k < 1000 { 4.0 * DEG } else { 13.5 * DEG };
+            let mut s = plant.sample(k, sp);
+            if k >= 7000 {
+                s.e_bus_v = 50.0; // bus loss: trips
+            }
+            let u = ctrl.tick(k, &s);
+            plant.advance(&u_prev);
+            u_prev = u;
+        }
+        // A repeated sample (held command) too.
+        let s = plant.sample(7999, 13.5 * DEG);
+        std::hint::black_box(ctrl.tick(8000, &s));
+    });
+    assert!(ctrl.fault().is_some());
+    assert_eq!(n, 0, "{n} allocations in the tick loop");
+}
