@@ -20,6 +20,7 @@ pub mod modulator;
 pub mod monitors;
 pub mod nominal;
 pub mod position_loop;
+pub mod side;
 pub mod signals;
 pub mod speed_loop;
 pub mod svpwm;

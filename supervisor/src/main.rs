@@ -2,6 +2,7 @@
 
 mod error;
 mod outputs;
+mod studies;
 mod tools;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,15 @@ enum Command {
     Doctor(tools::doctor::DoctorArgs),
     /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop.
     Bench(tools::bench::BenchArgs),
+    /// Run a scenario in process (plant and controller in one thread, logical clock): the deterministic
+    /// reference. Writes a run directory: report.json, trace.csv, the resolved scenario, parameters, plots.
+    Sim(studies::sim_cmd::SimArgs),
+    /// Validate a scenario file without running it.
+    Check(studies::scenarios::CheckArgs),
+    /// List the built-in scenarios.
+    Scenarios(studies::scenarios::ScenariosArgs),
+    /// Print the default parameter file (every key, with units and sources).
+    Params,
     /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
     Aero(tools::aero::AeroArgs),
 }
@@ -35,6 +45,10 @@ fn main() {
         Command::Doctor(a) => tools::doctor::run(a),
         Command::Bench(a) => tools::bench::run(a),
         Command::Aero(a) => tools::aero::run(a),
+        Command::Sim(a) => studies::sim_cmd::run(a),
+        Command::Check(a) => studies::scenarios::check(a),
+        Command::Scenarios(a) => studies::scenarios::list(a),
+        Command::Params => studies::scenarios::params(),
     };
     let code = match result {
         Ok(code) => code,

@@ -1,1 +1,4 @@
 //! The contract between the processes and their users: parameters (and later payloads, channels, scenarios).
+
+pub mod params;
+pub mod scenario;

@@ -1,0 +1,302 @@
+//! The plant's side of a run, the same in every mode (in-process, lockstep, real time, replay): the
+//! trimmed plant, the scenario's flight condition and fault schedule, the logical-execution-time rule for
+//! commands, and the plant's half of the trace row.
+//!
+//! LET (DESIGN.md section 2): at tick k the plant's sample y_k is the state at t_k; the command applied over
+//! [t_k, t_{k+1}) is u_{k-1}, the controller's answer to y_{k-1}. When u_{k-1} has not arrived the plant holds
+//! the newest older command (zero-order hold) and counts a *late command*. A fault scheduled at tick k acts
+//! on the physics from t_k on (the interval [t_k, t_{k+1}) is the first it changes); the first sample that
+//! shows it is y_{k+1}. It knows nothing about processes or clocks.
+
+use rt_core::contract::params::EhaParams;
+use rt_core::contract::scenario::{tick_of, Scenario};
+
+use crate::faults::PlantFault;
+use crate::plant::{Inputs, Plant, PlantError};
+use crate::sensors::SensorSample;
+
+/// A command as the plant applies it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// The tick of the sample this command answers (u_k answers y_k).
+    pub tick: u64,
+    pub ka: f64,
+    pub kb: f64,
+    pub kc: f64,
+    pub drive_enable: bool,
+    pub mode_valve_active: bool,
+}
+
+/// One fault of the scenario's schedule, in ticks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScheduledFault {
+    pub tick: u64,
+    pub fault: PlantFault,
+    pub magnitude: f64,
+    /// Cleared at this tick (exclusive end), if the fault has a duration.
+    pub clear_tick: Option<u64>,
+}
+
+/// The trim the plant started at, for the controller's own trim (integrators at the operating point).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrimSummary {
+    pub x_jack_m: f64,
+    pub elevator_angle_rad: f64,
+    pub isq_a: f64,
+    pub omega_motor_rad_s: f64,
+    /// Absolute chamber pressures, Pa.
+    pub p1_abs_pa: f64,
+    pub p2_abs_pa: f64,
+}
+
+/// The plant's half of a trace row (the state at t_k and what acts on [t_k, t_{k+1})). Pressures absolute.
+pub const PLANT_COLUMNS: &[&str] = &[
+    "elevator_angle_deg",
+    "elevator_rate_deg_s",
+    "x_jack_m",
+    "x_rod_m",
+    "x_body_m",
+    "omega_motor_rad_s",
+    "isd_a",
+    "isq_a",
+    "i_a_a",
+    "i_b_a",
+    "i_c_a",
+    "vsd_v",
+    "vsq_v",
+    "ka_applied",
+    "kb_applied",
+    "kc_applied",
+    "drive_enabled",
+    "cem_nm",
+    "pump_torque_nm",
+    "aero_torque_nm",
+    "gust_torque_nm",
+    "link_force_n",
+    "p1_pa",
+    "p2_pa",
+    "p_acc_pa",
+    "v_bus_v",
+    "mode_valve_position",
+    "altitude_m",
+    "airspeed_kmh",
+    "command_tick_applied",
+    "late_command",
+    "x_jack_meas_m",
+    "elevator_angle_meas_deg",
+    "omega_motor_meas_rad_s",
+    "plant_fault_mask",
+];
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// Why a scenario's fault schedule was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SideError {
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    #[error("faults[{index}]: {message}")]
+    Fault { index: usize, message: String },
+}
+
+/// One plant in a run.
+pub struct PlantSide {
+    plant: Plant,
+    scenario: Scenario,
+    period_ns: u64,
+    p_atm_pa: f64,
+    applied: Command,
+    late: bool,
+    late_commands: u64,
+    schedule: Vec<ScheduledFault>,
+    next_fault: usize,
+    trim: TrimSummary,
+}
+
+impl PlantSide {
+    /// The plant trimmed at the scenario's initial set point and flight condition, with the trim's command
+    /// applied until the controller's first answer arrives.
+    pub fn new(
+        params: &EhaParams,
+        scenario: &Scenario,
+        period_ns: u64,
+    ) -> Result<PlantSide, SideError> {
+        let (alt, spd) = scenario.initial_flight();
+        let plant = Plant::trimmed(params, scenario.setpoint.initial_deg, alt, spd)?;
+        let inputs = plant.trim_inputs().unwrap_or_default();
+        let x = &plant.state().x;
+        let p_atm_pa = params.hydraulic.atmospheric_pa;
+        let trim = TrimSummary {
+            x_jack_m: x.x_jack_m(),
+            elevator_angle_rad: x.theta_el_rad,
+            isq_a: x.isq_a,
+            omega_motor_rad_s: x.omega_m_rad_s,
+            p1_abs_pa: x.p1_pa + p_atm_pa,
+            p2_abs_pa: x.p2_pa + p_atm_pa,
+        };
+        let mut schedule = Vec::with_capacity(scenario.faults.len());
+        for (index, f) in scenario.faults.iter().enumerate() {
+            let fault: PlantFault = f.kind.parse().map_err(|e| SideError::Fault {
+                index,
+                message: format!("{e}"),
+            })?;
+            let spec = fault.magnitude_spec();
+            if !spec.accepts(f.magnitude) {
+                return Err(SideError::Fault {
+                    index,
+                    message: format!("magnitude {} out of range for {}", f.magnitude, f.kind),
+                });
+            }
+            let tick = tick_of(f.t_s, period_ns);
+            schedule.push(ScheduledFault {
+                tick,
+                fault,
+                magnitude: f.magnitude,
+                clear_tick: f.duration_s.map(|d| tick + tick_of(d, period_ns).max(1)),
+            });
+        }
+        schedule.sort_by_key(|s| s.tick);
+        Ok(PlantSide {
+            plant,
+            scenario: scenario.clone(),
+            period_ns,
+            p_atm_pa,
+            applied: Command {
+                tick: u64::MAX,
+                ka: inputs.ka,
+                kb: inputs.kb,
+                kc: inputs.kc,
+                drive_enable: inputs.drive_enable,
+                mode_valve_active: inputs.mode_valve_active,
+            },
+            late: false,
+            late_commands: 0,
+            schedule,
+            next_fault: 0,
+            trim,
+        })
+    }
+
+    pub fn trim(&self) -> &TrimSummary {
+        &self.trim
+    }
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+    /// Absolute pressure offset the sensors' gauge readings need (the controller works in absolute Pa).
+    pub fn atmospheric_pa(&self) -> f64 {
+        self.p_atm_pa
+    }
+    /// Commands that were not there when due.
+    pub fn late_commands(&self) -> u64 {
+        self.late_commands
+    }
+    /// The fault schedule, in ticks.
+    pub fn schedule(&self) -> &[ScheduledFault] {
+        &self.schedule
+    }
+
+    /// y_k: the sensor sample of the state at t_k.
+    #[inline]
+    pub fn sample(&self) -> SensorSample {
+        self.plant.sensors()
+    }
+
+    /// Advances from t_k to t_{k+1}. `cmd` is the newest command received; it is applied when it is u_{k-1}
+    /// (or newer), else the held command goes on and a late command is counted (never at tick 0: the trim
+    /// command covers it). The plant's half of row k is written into `row` before integrating.
+    pub fn step(&mut self, k: u64, cmd: Option<&Command>, row: &mut [f64]) {
+        self.apply_faults(k);
+        match cmd {
+            Some(c) if k > 0 && c.tick.wrapping_add(1) >= k && c.tick != u64::MAX => {
+                self.applied = *c;
+                self.late = false;
+            }
+            _ if k == 0 => self.late = false,
+            _ => {
+                self.late = true;
+                self.late_commands += 1;
+            }
+        }
+        let t = k as f64 * self.period_ns as f64 * 1e-9;
+        let (altitude_m, airspeed_kmh) = self.scenario.flight_at(t);
+        let inputs = Inputs {
+            ka: self.applied.ka,
+            kb: self.applied.kb,
+            kc: self.applied.kc,
+            drive_enable: self.applied.drive_enable,
+            mode_valve_active: self.applied.mode_valve_active,
+            altitude_m,
+            airspeed_kmh,
+            gust_nm: 0.0,
+            motor_speed_override_rad_s: None,
+        };
+        self.record(&inputs, row);
+        self.plant.tick(&inputs);
+    }
+
+    fn apply_faults(&mut self, k: u64) {
+        while let Some(f) = self.schedule.get(self.next_fault) {
+            if f.tick > k {
+                break;
+            }
+            // Magnitudes were checked at construction: an injection cannot fail here.
+            let _ = self.plant.inject(f.fault, f.magnitude);
+            self.next_fault += 1;
+        }
+        for f in &self.schedule[..self.next_fault] {
+            if f.clear_tick == Some(k) {
+                self.plant.clear(f.fault);
+            }
+        }
+    }
+
+    fn record(&self, inputs: &Inputs, row: &mut [f64]) {
+        let x = &self.plant.state().x;
+        let d = self.plant.diagnostics_with(inputs);
+        let y = self.plant.sensors();
+        let c = &self.applied;
+        let vals = [
+            x.theta_el_rad / DEG,
+            x.omega_el_rad_s / DEG,
+            x.x_jack_m(),
+            x.x_rod_m,
+            x.x_body_m,
+            x.omega_m_rad_s,
+            x.isd_a,
+            x.isq_a,
+            d.i_out_a[0],
+            d.i_out_a[1],
+            d.i_out_a[2],
+            d.vsd_v,
+            d.vsq_v,
+            c.ka,
+            c.kb,
+            c.kc,
+            f64::from(u8::from(c.drive_enable)),
+            d.cem_nm,
+            d.pump_torque_nm,
+            d.hinge_torque_nm,
+            d.gust_nm,
+            d.link_force_n,
+            x.p1_pa + self.p_atm_pa,
+            x.p2_pa + self.p_atm_pa,
+            d.p_acc_pa + self.p_atm_pa,
+            x.v_dc_v,
+            x.mode_valve_position,
+            inputs.altitude_m,
+            inputs.airspeed_kmh,
+            if c.tick == u64::MAX {
+                -1.0
+            } else {
+                c.tick as f64
+            },
+            f64::from(u8::from(self.late)),
+            y.jack_position_m,
+            y.elevator_angle_rad / DEG,
+            y.motor_speed_rad_s,
+            self.plant.faults().mask() as f64,
+        ];
+        row[..vals.len()].copy_from_slice(&vals);
+    }
+}

@@ -1,0 +1,265 @@
+//! Scenarios for the CLI: the built-in catalogue embedded in the binary, loading a scenario by file or by
+//! name with one-line errors that name the file and the field, and the commands `eha check`,
+//! `eha scenarios` and `eha params`.
+
+use std::path::Path;
+
+use plant_proc::faults::PlantFault;
+use rt_core::contract::params::{EhaParams, DEFAULT_TOML};
+use rt_core::contract::scenario::{Limits, Scenario, ScenarioError};
+use serde::Serialize;
+
+use crate::error::{CliError, CliResult, EXIT_OK};
+
+/// The built-in scenarios (name, file text), embedded at build time from `supervisor/scenarios/`.
+pub const BUILTINS: &[(&str, &str)] = &[
+    (
+        "paper-case",
+        include_str!("../../scenarios/paper-case.toml"),
+    ),
+    (
+        "corner-0km-200kmh",
+        include_str!("../../scenarios/corner-0km-200kmh.toml"),
+    ),
+    (
+        "corner-0km-800kmh",
+        include_str!("../../scenarios/corner-0km-800kmh.toml"),
+    ),
+    (
+        "corner-11km-200kmh",
+        include_str!("../../scenarios/corner-11km-200kmh.toml"),
+    ),
+    (
+        "corner-11km-800kmh",
+        include_str!("../../scenarios/corner-11km-800kmh.toml"),
+    ),
+    (
+        "rate-limit",
+        include_str!("../../scenarios/rate-limit.toml"),
+    ),
+    ("chirp", include_str!("../../scenarios/chirp.toml")),
+];
+
+/// The scenario run when none is given.
+pub const DEFAULT_SCENARIO: &str = "paper-case";
+
+/// Every fault kind a scenario may name: the plant's physical and sensor faults.
+pub fn fault_kinds() -> Vec<&'static str> {
+    PlantFault::ALL.iter().map(|f| f.name()).collect()
+}
+
+/// A scenario ready to run: validated, with the plant's and the controller's parameter sets resolved.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub scenario: Scenario,
+    /// Where it came from: a path, or `built-in NAME`.
+    pub source: String,
+    pub plant: EhaParams,
+    pub controller: EhaParams,
+}
+
+/// Loads `arg`: a file when it names an existing path or ends in `.toml`, else a built-in name; `None` is
+/// the default scenario. Every error is one line naming the file and the field.
+pub fn load(arg: Option<&str>) -> Result<Loaded, CliError> {
+    let arg = arg.unwrap_or(DEFAULT_SCENARIO);
+    let path = Path::new(arg);
+    if path.exists() || arg.ends_with(".toml") || arg.contains('/') {
+        let bytes = std::fs::read(path)
+            .map_err(|e| CliError::invalid(format!("{arg}: cannot read the scenario: {e}")))?;
+        return from_bytes(&bytes, arg);
+    }
+    match BUILTINS.iter().find(|(n, _)| *n == arg) {
+        Some((name, text)) => from_bytes(text.as_bytes(), &format!("built-in {name}")),
+        None => Err(CliError::invalid(format!(
+            "{arg}: no such scenario file or built-in scenario (built-ins: {})",
+            BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
+/// Validates a scenario's bytes; `source` names it in errors.
+pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Loaded, CliError> {
+    let base = EhaParams::nominal();
+    let kinds = fault_kinds();
+    let limits = Limits::from_params(&base, &kinds);
+    let err = |e: ScenarioError| CliError::invalid(format!("{source}: {e}"));
+    let scenario = Scenario::from_bytes(bytes, &limits).map_err(err)?;
+    let plant = scenario.plant_params(&base).map_err(err)?;
+    let controller = scenario.controller_params(&base).map_err(err)?;
+    // The plant's own travel may have been overridden: check the set points against it too.
+    let kinds = fault_kinds();
+    scenario
+        .validate(&Limits::from_params(&plant, &kinds))
+        .map_err(err)?;
+    Ok(Loaded {
+        scenario,
+        source: source.to_string(),
+        plant,
+        controller,
+    })
+}
+
+/// Arguments of `eha check`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// Scenario file (or built-in name) to validate without running.
+    pub scenario: String,
+    /// Print the resolved scenario (every default filled in) as TOML.
+    #[arg(long)]
+    pub resolved: bool,
+}
+
+/// `eha check FILE`: validates without running.
+pub fn check(args: &CheckArgs) -> CliResult {
+    let l = load(Some(&args.scenario))?;
+    if args.resolved {
+        print!("{}", l.scenario.to_toml());
+    } else {
+        println!(
+            "{}: ok: scenario '{}', {} s, {} set-point segments, {} faults",
+            l.source,
+            l.scenario.name,
+            l.scenario.duration_s,
+            l.scenario.setpoint.segments.len(),
+            l.scenario.faults.len()
+        );
+    }
+    Ok(EXIT_OK)
+}
+
+/// Arguments of `eha scenarios`.
+#[derive(Debug, clap::Args)]
+pub struct ScenariosArgs {
+    /// One JSON array of {name, description, duration_s}.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct Entry<'a> {
+    name: &'a str,
+    description: &'a str,
+    duration_s: f64,
+}
+
+/// `eha scenarios`: lists the built-in scenarios.
+pub fn list(args: &ScenariosArgs) -> CliResult {
+    let mut entries = Vec::new();
+    for (name, text) in BUILTINS {
+        let l = from_bytes(text.as_bytes(), &format!("built-in {name}"))?;
+        entries.push((name, l.scenario));
+    }
+    if args.json {
+        let v: Vec<Entry<'_>> = entries
+            .iter()
+            .map(|(n, s)| Entry {
+                name: n,
+                description: &s.description,
+                duration_s: s.duration_s,
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| CliError::infra(e.to_string()))?
+        );
+    } else {
+        for (n, s) in &entries {
+            println!("{n:<20} {:>5} s  {}", s.duration_s, s.description);
+        }
+    }
+    Ok(EXIT_OK)
+}
+
+/// `eha params`: prints the default parameter file.
+pub fn params() -> CliResult {
+    print!("{DEFAULT_TOML}");
+    Ok(EXIT_OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_loads() {
+        for (name, text) in BUILTINS {
+            let l = from_bytes(text.as_bytes(), name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(&l.scenario.name, name, "file name and scenario name agree");
+        }
+    }
+
+    #[test]
+    fn paper_case_is_the_papers() {
+        let l = load(None).unwrap();
+        let s = &l.scenario;
+        assert_eq!(s.name, "paper-case");
+        assert_eq!(
+            (s.flight.altitude_m, s.flight.airspeed_kmh),
+            (5000.0, 500.0)
+        );
+        assert_eq!(s.duration_s, 3.0);
+        assert_eq!(s.setpoint_deg(0.1), 4.0);
+        assert_eq!(s.setpoint_deg(0.2), 13.5);
+        assert_eq!(s.setpoint_deg(2.0), 8.0);
+    }
+
+    fn bad(text: &str) -> String {
+        from_bytes(text.as_bytes(), "bad.toml")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn invalid_scenarios_name_the_field() {
+        let base = "name = \"x\"\nduration_s = 1.0\n";
+        let e = bad(&format!("{base}frobnicate = 3\n"));
+        assert!(
+            e.starts_with("bad.toml: line 3:") && e.contains("frobnicate"),
+            "{e}"
+        );
+        let e = bad("name = \"x\"\nduration_s = \"long\"\n");
+        assert!(e.contains("duration_s") || e.contains("line 2"), "{e}");
+        let e = bad(&format!("{base}[flight]\naltitude_m = nan\n"));
+        assert!(
+            e.contains("flight.altitude_m") && e.contains("finite"),
+            "{e}"
+        );
+        let e = bad(&format!("{base}[flight]\naltitude_m = 12000.0\n"));
+        assert!(
+            e.contains("flight.altitude_m") && e.contains("11000"),
+            "{e}"
+        );
+        let e = bad("name = \"x\"\nduration_s = -1.0\n");
+        assert!(
+            e.contains("duration_s") && e.contains("out of range"),
+            "{e}"
+        );
+        let e = bad(&format!(
+            "{base}[[faults]]\nt_s = 0.5\nkind = \"gremlins\"\n"
+        ));
+        assert!(
+            e.contains("faults[0].kind") && e.contains("gremlins") && e.contains("valid"),
+            "{e}"
+        );
+        let e = bad(&format!(
+            "{base}[setpoint]\nsegments = [{{ kind = \"step\", t_s = 0.5, target_deg = 45.0 }}]\n"
+        ));
+        assert!(
+            e.contains("setpoint.segments[0].target_deg") && e.contains("30"),
+            "{e}"
+        );
+        let e = bad("");
+        assert!(e.contains("empty"), "{e}");
+        let e = from_bytes(&[0xff, 0xfe, 0x00, 0x12], "bad.bin")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.bin") && e.contains("UTF-8"), "{e}");
+        let e = bad(&format!("{base}[params.plant.jack]\nbore_m = -1.0\n"));
+        assert!(e.contains("jack.bore_m"), "{e}");
+        let e = bad(&format!("{base}[params.plant.jack]\nbore_mm = 1.0\n"));
+        assert!(e.contains("bore_mm"), "{e}");
+        for msg in [e] {
+            assert!(!msg.contains('\n'), "one line: {msg}");
+        }
+    }
+}

@@ -1,0 +1,256 @@
+//! `eha sim`: plant and controller in one thread on the logical clock, with the same LET exchange the two
+//! processes use (u_k answers y_k and acts from tick k+1). The deterministic reference that every other
+//! mode must reproduce bit for bit (DESIGN.md section 2, contract 1).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use control_proc::side::{ControlSide, CONTROL_COLUMNS};
+use control_proc::{CommandOutput, FaultCode, OperatingPoint, SensorInput};
+use plant_proc::sensors::SensorSample;
+use plant_proc::side::{Command, PlantSide, PLANT_COLUMNS};
+use rt_core::units::parse_duration_ns;
+
+use super::scenarios::Loaded;
+use crate::error::CliError;
+use crate::outputs::trace::{
+    Column, TraceFiles, TraceOptions, TraceOutcome, TraceSchema, TraceWriter,
+};
+
+/// The columns every trace begins with.
+pub const LEAD_COLUMNS: &[&str] = &["t_s", "tick"];
+
+/// Resolved timing of a run: the base period and the outer-loop divider.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct RunTiming {
+    pub period_ns: u64,
+    pub outer_loop_divider: u32,
+    pub controller_phase_ns: u64,
+    pub ticks: u64,
+}
+
+/// Precedence: scenario `[timing]` > parameter file. The plant integrates exactly one period per tick.
+pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
+    let s = &l.scenario;
+    let src = &l.source;
+    let period_ns = match &s.timing.period {
+        Some(p) => parse_duration_ns(p)
+            .map_err(|e| CliError::invalid(format!("{src}: `timing.period`: {e}")))?,
+        None => l.plant.integrator.tick_period_ns,
+    };
+    if !(10_000..=10_000_000).contains(&period_ns) {
+        return Err(CliError::invalid(format!(
+            "{src}: `timing.period` = {period_ns} ns: out of range (valid 10us to 10ms)"
+        )));
+    }
+    let divider = s
+        .timing
+        .outer_loop_divider
+        .unwrap_or(l.controller.control.outer_loop_divider);
+    if !(1..=1000).contains(&divider) {
+        return Err(CliError::invalid(format!(
+            "{src}: `timing.outer_loop_divider` = {divider}: out of range (valid 1 to 1000)"
+        )));
+    }
+    let controller_phase_ns = match &s.timing.controller_phase {
+        Some(p) => parse_duration_ns(p)
+            .map_err(|e| CliError::invalid(format!("{src}: `timing.controller_phase`: {e}")))?,
+        None => rt_core::exec::schedule::default_phase_ns(period_ns),
+    };
+    if controller_phase_ns >= period_ns {
+        return Err(CliError::invalid(format!(
+            "{src}: `timing.controller_phase` = {controller_phase_ns} ns: must be below the period ({period_ns} ns)"
+        )));
+    }
+    l.plant.integrator.tick_period_ns = period_ns;
+    l.controller.integrator.tick_period_ns = period_ns;
+    let ticks = rt_core::contract::scenario::tick_of(s.duration_s, period_ns).max(1);
+    Ok(RunTiming {
+        period_ns,
+        outer_loop_divider: divider,
+        controller_phase_ns,
+        ticks,
+    })
+}
+
+/// The trace schema of every mode: lead columns, the plant's half, the controller's half.
+pub fn trace_schema() -> Result<TraceSchema, CliError> {
+    let mut cols = vec![Column::new("t_s"), Column::integer("tick")];
+    cols.extend(PLANT_COLUMNS.iter().map(|c| Column::new(*c)));
+    cols.extend(CONTROL_COLUMNS.iter().map(|c| Column::new(*c)));
+    TraceSchema::new(cols)
+}
+
+/// Row layout offsets.
+pub const PLANT_OFFSET: usize = 2;
+pub const CONTROL_OFFSET: usize = 2 + PLANT_COLUMNS.len();
+pub const ROW_LEN: usize = CONTROL_OFFSET + CONTROL_COLUMNS.len();
+
+/// The sample the controller sees (the channel's conversion: a copy, plus gauge -> absolute pressure).
+pub fn sensor_input(y: &SensorSample, p_atm_pa: f64) -> SensorInput {
+    SensorInput {
+        tick: y.tick,
+        x_jack_m: y.jack_position_m,
+        omega_motor_rad_s: y.motor_speed_rad_s,
+        rotor_angle_rad: y.rotor_angle_rad,
+        i_a_a: y.phase_current_a_a,
+        i_b_a: y.phase_current_b_a,
+        e_bus_v: y.dc_bus_voltage_v,
+        p1_pa: y.chamber1_pressure_pa + p_atm_pa,
+        p2_pa: y.chamber2_pressure_pa + p_atm_pa,
+        elevator_angle_rad: y.elevator_angle_rad,
+        mode_valve_active: y.mode_valve_position > 0.5,
+        status_flags: y.flags,
+        setpoint_elevator_rad: 0.0,
+    }
+}
+
+/// The command the plant applies (the channel's conversion).
+pub fn plant_command(u: &CommandOutput) -> Command {
+    Command {
+        tick: u.tick,
+        ka: u.ka,
+        kb: u.kb,
+        kc: u.kc,
+        drive_enable: u.drive_enable,
+        mode_valve_active: u.mode_valve_active,
+    }
+}
+
+/// The controller's trim from the plant's.
+pub fn operating_point(p: &PlantSide) -> OperatingPoint {
+    let t = p.trim();
+    OperatingPoint {
+        x_jack_m: t.x_jack_m,
+        elevator_angle_rad: t.elevator_angle_rad,
+        isq_a: t.isq_a,
+        omega_motor_rad_s: t.omega_motor_rad_s,
+        p1_pa: t.p1_abs_pa,
+        p2_pa: t.p2_abs_pa,
+    }
+}
+
+/// A trip of the controller's monitors, as the run saw it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerTrip {
+    pub code: FaultCode,
+    pub tick: u64,
+}
+
+/// Both sides in one thread.
+pub struct InProcess {
+    pub plant: PlantSide,
+    pub ctrl: ControlSide,
+    prev: Option<Command>,
+    k: u64,
+    pub trip: Option<ControllerTrip>,
+}
+
+impl InProcess {
+    pub fn new(l: &Loaded, t: &RunTiming) -> Result<InProcess, CliError> {
+        let src = &l.source;
+        let plant = PlantSide::new(&l.plant, &l.scenario, t.period_ns)
+            .map_err(|e| CliError::invalid(format!("{src}: {e}")))?;
+        let ctrl = ControlSide::new(
+            &l.controller,
+            &l.scenario,
+            t.period_ns,
+            t.outer_loop_divider,
+            &operating_point(&plant),
+        )
+        .map_err(|e| CliError::invalid(format!("{src}: controller: {e}")))?;
+        Ok(InProcess {
+            plant,
+            ctrl,
+            prev: None,
+            k: 0,
+            trip: None,
+        })
+    }
+
+    /// One tick: y_k, u_k = C(y_k), the plant advances over [t_k, t_{k+1}) with u_{k-1}; `row` gets tick k.
+    #[inline]
+    pub fn step(&mut self, period_ns: u64, row: &mut [f64]) {
+        let k = self.k;
+        let y = self.plant.sample();
+        let u = self
+            .ctrl
+            .step(k, &sensor_input(&y, self.plant.atmospheric_pa()));
+        if self.trip.is_none() && u.fault != FaultCode::None {
+            self.trip = Some(ControllerTrip {
+                code: u.fault,
+                tick: k,
+            });
+        }
+        row[0] = k as f64 * period_ns as f64 * 1e-9;
+        row[1] = k as f64;
+        self.plant.step(
+            k,
+            self.prev.as_ref(),
+            &mut row[PLANT_OFFSET..CONTROL_OFFSET],
+        );
+        self.ctrl.record(k, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
+        self.prev = Some(plant_command(&u));
+        self.k += 1;
+    }
+}
+
+/// Options of an in-process run.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    pub decimate: u32,
+    pub records: bool,
+    pub out_dir: Option<PathBuf>,
+    pub progress: bool,
+}
+
+/// What an in-process run produced.
+pub struct SimRun {
+    pub timing: RunTiming,
+    pub trace: TraceOutcome,
+    pub wall_s: f64,
+    pub trip: Option<ControllerTrip>,
+    pub late_commands: u64,
+}
+
+/// Runs `l` in process, recording every tick.
+pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliError> {
+    let timing = resolve_timing(l)?;
+    let mut sim = InProcess::new(l, &timing)?;
+    let files = match &opts.out_dir {
+        Some(d) => TraceFiles::in_dir(d, opts.records),
+        None => TraceFiles::none(),
+    };
+    let memory_decimate = if timing.ticks <= 600_000 {
+        1
+    } else {
+        opts.decimate
+    };
+    let topts = TraceOptions {
+        decimate: opts.decimate,
+        memory_decimate,
+        expected_rows: timing.ticks,
+        ..TraceOptions::default()
+    };
+    let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;
+    let mut row = [0.0f64; ROW_LEN];
+    let bar = crate::outputs::progress::bar(opts.progress, timing.ticks, "sim");
+    let t0 = Instant::now();
+    for k in 0..timing.ticks {
+        sim.step(timing.period_ns, &mut row);
+        writer.push(&row)?;
+        if k % 10_000 == 0 {
+            bar.set(k);
+        }
+    }
+    let trace = writer.finish()?;
+    let wall_s = t0.elapsed().as_secs_f64();
+    bar.done();
+    Ok(SimRun {
+        timing,
+        trace,
+        wall_s,
+        trip: sim.trip,
+        late_commands: sim.plant.late_commands(),
+    })
+}

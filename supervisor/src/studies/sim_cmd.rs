@@ -1,0 +1,257 @@
+//! The `eha sim` command: load, run in process, evaluate, write the run directory, summarise.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::evaluate::{evaluate, SetpointReport};
+use super::scenarios::{load, Loaded};
+use super::sim::{run_in_process, RunTiming, SimOptions, SimRun};
+use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
+use crate::outputs::report::{Counters, InterlockEvent, InterlockReport, SCHEMA_VERSION};
+use crate::outputs::run_dir::create_run_dir;
+
+/// Arguments of `eha sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Scenario file or built-in name (default: paper-case).
+    pub scenario: Option<String>,
+    /// Output directory (must not exist). Default: runs/<UTC time>-<scenario>.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// trace.csv keeps every Nth tick (10 = 1 kHz at 10 kHz; 1 = every tick). The hash covers every tick.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub decimate: u32,
+    /// Also keep the full-rate binary records (records.bin).
+    #[arg(long)]
+    pub records: bool,
+    /// Print the report as JSON instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The report of a run (every mode writes these keys).
+#[derive(Debug, Serialize)]
+pub struct RunReport {
+    pub schema_version: u32,
+    pub scenario: String,
+    pub scenario_source: String,
+    pub mode: &'static str,
+    pub result: &'static str,
+    pub failures: Vec<String>,
+    pub duration_s: f64,
+    pub ticks: u64,
+    pub wall_s: f64,
+    pub realtime_factor: f64,
+    pub trace_sha256: String,
+    pub setpoints: Vec<SetpointReport>,
+    pub interlock: InterlockReport,
+    pub counters: Counters,
+    pub timing: serde_json::Value,
+    pub machine: serde_json::Value,
+    pub seed: u64,
+    pub revision: &'static str,
+    pub files: Vec<String>,
+}
+
+/// The project's revision, recorded at build time.
+pub const REVISION: &str = env!("EHA_REVISION");
+
+/// `eha sim`.
+pub fn run(args: &SimArgs) -> CliResult {
+    if args.decimate == 0 {
+        return Err(CliError::invalid(
+            "--decimate 0: out of range (valid 1 to 1000000)",
+        ));
+    }
+    let mut l = load(args.scenario.as_deref())?;
+    let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
+    let opts = SimOptions {
+        decimate: args.decimate,
+        records: args.records,
+        out_dir: Some(dir.clone()),
+        progress: !args.json,
+    };
+    let run = run_in_process(&mut l, &opts)?;
+    let report = build_report(&l, &run, "in-process")?;
+    write_run_dir(&dir, &l, &run.timing, &report, &run)?;
+    finish(&dir, &report, args.json)
+}
+
+/// Interlock events of an in-process run: the controller's monitors.
+pub fn interlock_of(l: &Loaded, run: &SimRun) -> InterlockReport {
+    let mut events = Vec::new();
+    if let Some(trip) = run.trip {
+        let period = run.timing.period_ns;
+        let fault_tick = l
+            .scenario
+            .faults
+            .iter()
+            .map(|f| rt_core::contract::scenario::tick_of(f.t_s, period))
+            .filter(|&t| t <= trip.tick)
+            .min();
+        events.push(InterlockEvent {
+            reason: trip.code.name().to_string(),
+            layer: "controller".into(),
+            fault_tick,
+            trip_tick: trip.tick,
+            detection_latency_ticks: fault_tick.map(|f| trip.tick - f),
+            attribution: if fault_tick.is_some() {
+                "fault"
+            } else {
+                "unexplained"
+            }
+            .into(),
+        });
+    }
+    InterlockReport::from_events(events)
+}
+
+/// The report of an in-process or lockstep run.
+pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunReport, CliError> {
+    let interlock = interlock_of(l, run);
+    let eval = evaluate(&run.trace.data, &l.scenario, &l.plant, &interlock)?;
+    let sim_s = run.timing.ticks as f64 * run.timing.period_ns as f64 * 1e-9;
+    Ok(RunReport {
+        schema_version: SCHEMA_VERSION,
+        scenario: l.scenario.name.clone(),
+        scenario_source: l.source.clone(),
+        mode,
+        result: if eval.failures.is_empty() {
+            "pass"
+        } else {
+            "fail"
+        },
+        failures: eval.failures,
+        duration_s: sim_s,
+        ticks: run.timing.ticks,
+        wall_s: run.wall_s,
+        realtime_factor: if run.wall_s > 0.0 {
+            sim_s / run.wall_s
+        } else {
+            0.0
+        },
+        trace_sha256: run.trace.trace_sha256.clone(),
+        setpoints: eval.setpoints,
+        interlock,
+        counters: Counters {
+            late_commands: run.late_commands,
+            ..Counters::default()
+        },
+        timing: serde_json::to_value(run.timing).unwrap_or_default(),
+        machine: serde_json::to_value(crate::tools::doctor::machine_description())
+            .unwrap_or_default(),
+        seed: l.scenario.seed,
+        revision: REVISION,
+        files: Vec::new(),
+    })
+}
+
+fn write(path: &Path, text: &str) -> Result<(), CliError> {
+    std::fs::write(path, text).map_err(|e| CliError::infra(format!("{}: {e}", path.display())))
+}
+
+/// Writes the resolved scenario, the parameter sets, the plots and report.json.
+pub fn write_run_dir(
+    dir: &Path,
+    l: &Loaded,
+    _timing: &RunTiming,
+    report: &RunReport,
+    run: &SimRun,
+) -> Result<(), CliError> {
+    write(&dir.join("scenario.toml"), &l.scenario.to_toml())?;
+    write(&dir.join("params.plant.toml"), &l.plant.to_toml())?;
+    write(&dir.join("params.controller.toml"), &l.controller.to_toml())?;
+    let mut files = vec![
+        "report.json".to_string(),
+        "scenario.toml".into(),
+        "params.plant.toml".into(),
+        "params.controller.toml".into(),
+        "trace.csv".into(),
+    ];
+    if run.trace.records_rows > 0 {
+        files.push("records.bin".into());
+    }
+    files.extend(crate::outputs::figures::write_run_figures(
+        dir,
+        &run.trace.data,
+        &l.scenario.name,
+    )?);
+    let mut value = serde_json::to_value(report).map_err(|e| CliError::infra(e.to_string()))?;
+    value["files"] = serde_json::to_value(files).unwrap_or_default();
+    let text = serde_json::to_string_pretty(&value).map_err(|e| CliError::infra(e.to_string()))?;
+    write(&dir.join("report.json"), &text)
+}
+
+/// Prints the summary (or the JSON report) and returns the exit code.
+pub fn finish(dir: &Path, report: &RunReport, json: bool) -> CliResult {
+    if json {
+        let text = std::fs::read_to_string(dir.join("report.json"))
+            .map_err(|e| CliError::infra(format!("{}: {e}", dir.display())))?;
+        println!("{text}");
+    } else {
+        print_summary(dir, report);
+    }
+    Ok(if report.result == "pass" {
+        EXIT_OK
+    } else {
+        EXIT_FAILED
+    })
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.prec$}"))
+}
+
+fn print_summary(dir: &Path, r: &RunReport) {
+    println!(
+        "{} ({}): {} s simulated in {:.2} s wall, {:.1}x real time, {} ticks",
+        r.scenario, r.mode, r.duration_s, r.wall_s, r.realtime_factor, r.ticks
+    );
+    println!(
+        "  {:<6} {:>7} {:>9} {:>9} {:>8} {:>8} {:>9} {:>9} {:>9}",
+        "kind", "t_s", "target", "final", "ss_err", "rise_s", "settle_s", "oversh%", "surf_err"
+    );
+    for s in &r.setpoints {
+        let m = &s.step;
+        println!(
+            "  {:<6} {:>7.3} {:>9.3} {:>9} {:>8} {:>8} {:>9} {:>9} {:>9}",
+            s.kind,
+            m.t_s,
+            m.target_deg,
+            opt(m.final_deg, 3),
+            opt(m.steady_state_error_deg, 4),
+            opt(m.rise_time_s, 3),
+            opt(m.settling_time_s, 3),
+            opt(m.overshoot_pct, 2),
+            opt(m.surface_error_deg, 3),
+        );
+    }
+    let il = &r.interlock;
+    if il.tripped {
+        println!(
+            "  interlock: TRIPPED ({} by the {} layer, fault tick {:?}, trip tick {:?})",
+            il.reason.clone().unwrap_or_default(),
+            il.layer.clone().unwrap_or_default(),
+            il.fault_tick,
+            il.trip_tick
+        );
+    } else {
+        println!("  interlock: not tripped");
+    }
+    let c = &r.counters;
+    println!(
+        "  counters: late commands {}, controller skips {}, stalls {} ({} ns), overruns {}, dropped records {}",
+        c.late_commands, c.controller_skips, c.stalls, c.stall_ns_total, c.overruns, c.dropped_records
+    );
+    println!("  trace sha256 {}", r.trace_sha256);
+    if r.failures.is_empty() {
+        println!("  result: pass (every expectation met)");
+    } else {
+        println!("  result: FAIL");
+        for f in &r.failures {
+            println!("    - {f}");
+        }
+    }
+    println!("  files: {}", dir.display());
+}
