@@ -9,7 +9,7 @@
 //! shows it is y_{k+1}. It knows nothing about processes or clocks.
 
 use rt_core::contract::params::EhaParams;
-use rt_core::contract::scenario::{tick_of, Scenario};
+use rt_core::contract::scenario::{tick_of, PositionFeedback, Scenario};
 
 use crate::faults::PlantFault;
 use crate::plant::{Inputs, Plant, PlantError};
@@ -113,6 +113,32 @@ pub struct PlantSide {
     trim: TrimSummary,
 }
 
+/// The plant trimmed so that the *controlled variable* sits at the initial set point: with the position loop
+/// on the jack sensor the surface then sits off by the compliance under load (as it will in steady state),
+/// so the run starts without a transient. A few fixed-point steps on the deflection (the compliance offset
+/// barely changes with it) bring the jack-derived angle to the set point within 1e-9 deg.
+fn trimmed_for_controlled_variable(params: &EhaParams, scenario: &Scenario) -> Result<Plant, PlantError> {
+    let (alt, spd) = scenario.initial_flight();
+    let target = scenario.setpoint.initial_deg;
+    let mut deflection = target;
+    let mut plant = Plant::trimmed(params, deflection, alt, spd)?;
+    if scenario.control.position_feedback == PositionFeedback::Surface {
+        return Ok(plant);
+    }
+    let (r, n) = (params.linkage.lever_arm_m, params.linkage.neutral_angle_deg);
+    for _ in 0..6 {
+        let x = plant.state().x.x_jack_m();
+        let controlled = n + libm::asin((x / r).clamp(-1.0, 1.0)) / DEG;
+        let miss = target - controlled;
+        if miss.abs() < 1e-9 {
+            break;
+        }
+        deflection += miss;
+        plant = Plant::trimmed(params, deflection, alt, spd)?;
+    }
+    Ok(plant)
+}
+
 impl PlantSide {
     /// The plant trimmed at the scenario's initial set point and flight condition, with the trim's command
     /// applied until the controller's first answer arrives.
@@ -121,8 +147,7 @@ impl PlantSide {
         scenario: &Scenario,
         period_ns: u64,
     ) -> Result<PlantSide, SideError> {
-        let (alt, spd) = scenario.initial_flight();
-        let plant = Plant::trimmed(params, scenario.setpoint.initial_deg, alt, spd)?;
+        let plant = trimmed_for_controlled_variable(params, scenario)?;
         let inputs = plant.trim_inputs().unwrap_or_default();
         let x = &plant.state().x;
         let p_atm_pa = params.hydraulic.atmospheric_pa;

@@ -4,3 +4,6 @@ pub mod evaluate;
 pub mod scenarios;
 pub mod sim;
 pub mod sim_cmd;
+
+#[cfg(test)]
+mod sim_tests;
