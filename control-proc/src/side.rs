@@ -13,6 +13,7 @@ use crate::gains::DesignTargets;
 use crate::nominal::{NominalModel, DEG};
 use crate::position_loop::PositionFeedback;
 use crate::signals::{CommandOutput, SensorInput};
+use crate::transforms::{inverse_clarke, inverse_park, Dq, SinCos};
 
 /// The controller's nominal model from a parameter set (the controller's own, which a scenario may set apart
 /// from the plant's true one).
@@ -74,6 +75,9 @@ pub const CONTROL_COLUMNS: &[&str] = &[
     "cem_ref_nm",
     "isd_ref_a",
     "isq_ref_a",
+    "i_a_ref_a",
+    "i_b_ref_a",
+    "i_c_ref_a",
     "isd_meas_a",
     "isq_meas_a",
     "vsd_ref_v",
@@ -131,10 +135,24 @@ impl ControlSide {
         &self.ctrl
     }
 
-    /// Writes the controller's half of the row of tick `k` (see [`CONTROL_COLUMNS`]).
+    /// Writes the controller's half of the row of tick `k` (see [`CONTROL_COLUMNS`]); `input` is the sample
+    /// u answered (its rotor angle gives the phase-current set points, the inverse Park of the dq ones).
     #[inline]
-    pub fn record(&self, k: u64, u: &CommandOutput, out: &mut [f64]) {
+    pub fn record(&self, k: u64, input: &SensorInput, u: &CommandOutput, out: &mut [f64]) {
         let r = 1.0 / DEG;
+        let theta_e = match self.ctrl.config().resolver {
+            ResolverAngle::Mechanical => {
+                input.rotor_angle_rad * f64::from(self.ctrl.nominal().pole_pairs)
+            }
+            ResolverAngle::Electrical => input.rotor_angle_rad,
+        };
+        let iref = inverse_clarke(inverse_park(
+            Dq {
+                d: u.isd_ref_a,
+                q: u.isq_ref_a,
+            },
+            SinCos::of(theta_e),
+        ));
         let vals = [
             self.setpoint_deg(k),
             u.theta_ref_rad * r,
@@ -144,6 +162,9 @@ impl ControlSide {
             u.cem_ref_nm,
             u.isd_ref_a,
             u.isq_ref_a,
+            iref.a,
+            iref.b,
+            iref.c,
             u.isd_a,
             u.isq_a,
             u.vsd_v,

@@ -10,4 +10,5 @@
 
 pub mod contract;
 pub mod exec;
+pub mod ipc;
 pub mod units;

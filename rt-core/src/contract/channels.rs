@@ -308,7 +308,13 @@ mod tests {
 
     #[test]
     fn run_ids_accept_letters_digits_inner_dashes() {
-        for ok in ["a", "r42", "test-ipc-roundtrip", "A-b-9", &"x".repeat(RUN_ID_MAX_LEN)] {
+        for ok in [
+            "a",
+            "r42",
+            "test-ipc-roundtrip",
+            "A-b-9",
+            &"x".repeat(RUN_ID_MAX_LEN),
+        ] {
             assert_eq!(RunId::new(ok).map(|r| r.to_string()), Ok(ok.to_string()));
         }
     }

@@ -33,7 +33,9 @@ pub struct FieldInfo {
 }
 
 /// A channel payload: plain data that iceoryx2 may place in shared memory.
-pub trait Payload: ZeroCopySend + Copy + core::fmt::Debug + Default + 'static {
+pub trait Payload:
+    ZeroCopySend + Copy + core::fmt::Debug + Default + Send + Sync + 'static
+{
     /// The versioned iceoryx2 type name (the `#[type_name]` of the type).
     const TYPE_NAME: &'static str;
     /// Every field in declaration (and offset) order.
@@ -302,7 +304,7 @@ payload! {
     /// `eha/<run>/telemetry`, supervisor -> any subscriber (`eha top`, `iox2`, user programs), 1 kHz: true
     /// plant state and controller internals, relayed from the records the supervisor drains. `values[i]` for
     /// `i < count` is signal i of the names table identified by `names_version`, which the supervisor writes
-    /// into the run directory and prints with `eha top --names`; entries at and past `count` are 0.
+    /// into the run directory; entries at and past `count` are 0.
     type_name = "eha::TelemetryV1";
     pub struct TelemetryV1 {
         /// Logical tick of the newest record relayed.
@@ -509,7 +511,13 @@ mod tests {
     fn check_tiling<T: Payload>() {
         let mut next = 0;
         for f in T::FIELDS {
-            assert_eq!(f.offset, next, "{}: hole or overlap before {}", T::TYPE_NAME, f.name);
+            assert_eq!(
+                f.offset,
+                next,
+                "{}: hole or overlap before {}",
+                T::TYPE_NAME,
+                f.name
+            );
             next = f.offset + f.size;
         }
         assert_eq!(next, size_of::<T>(), "{}: padding at the end", T::TYPE_NAME);
@@ -622,11 +630,17 @@ mod tests {
         }
         for r in InterlockReason::ALL {
             let row = format!("| {} | `{}` |", r.as_u32(), r.as_str());
-            assert!(doc.contains(&row), "PAYLOADS.md lacks the reason row `{row}`");
+            assert!(
+                doc.contains(&row),
+                "PAYLOADS.md lacks the reason row `{row}`"
+            );
         }
         for s in ProcessState::ALL {
             let row = format!("| {} | `{}` |", s.as_u32(), s.as_str());
-            assert!(doc.contains(&row), "PAYLOADS.md lacks the state row `{row}`");
+            assert!(
+                doc.contains(&row),
+                "PAYLOADS.md lacks the state row `{row}`"
+            );
         }
     }
 

@@ -50,15 +50,9 @@ pub enum IpcError {
         reason: SubscriberCreateError,
     },
     #[error("{channel}: cannot loan a sample: {reason:?}")]
-    Loan {
-        channel: Channel,
-        reason: LoanError,
-    },
+    Loan { channel: Channel, reason: LoanError },
     #[error("{channel}: cannot send: {reason:?}")]
-    Send {
-        channel: Channel,
-        reason: SendError,
-    },
+    Send { channel: Channel, reason: SendError },
     #[error("{channel}: cannot receive: {reason:?}")]
     Receive {
         channel: Channel,

@@ -16,6 +16,13 @@ use super::tick::TickSubscriber;
 use crate::contract::channels::{Channel, RunId};
 use crate::contract::payloads::{Payload, Ticked};
 
+/// Sets iceoryx2's log level to `Error` unless the `IOX2_LOG_LEVEL` variable says otherwise. At iceoryx2's
+/// default level every process would print a warning that no iceoryx2 config file was found, which is our
+/// normal case (the default configuration, so that the `iox2` CLI sees every run).
+pub fn quiet_iceoryx2_logs() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+}
+
 /// Who opens the node; part of the node's name (`eha/<run>/<role>`), which `iox2 node list` shows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
@@ -62,10 +69,9 @@ impl RunNode {
     /// and signal handling disabled. Creating a node also removes the resources of dead nodes (iceoryx2's
     /// `cleanup_dead_nodes_on_creation`, on by default): a killed run's leftovers never stand in the way.
     ///
-    /// Sets iceoryx2's log level to `Error` unless `IOX2_LOG_LEVEL` says otherwise: at `Warn`, every process
-    /// would print that no iceoryx2 config file was found, which is our normal case.
+    /// Sets iceoryx2's log level with [`quiet_iceoryx2_logs`].
     pub fn open(run: &RunId, role: Role) -> Result<RunNode, IpcError> {
-        iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+        quiet_iceoryx2_logs();
         let name = format!("{}{}", run.service_prefix(), role.as_str());
         let node_name = NodeName::new(&name).map_err(|e| IpcError::Name {
             what: "node",

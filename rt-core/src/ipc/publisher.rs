@@ -7,7 +7,7 @@
 
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::{ipc, BackpressureStrategy, PortName};
+use iceoryx2::prelude::{ipc, BackpressureStrategy, PortFactory as _, PortName};
 
 use super::error::IpcError;
 use super::node::Role;

@@ -5,7 +5,7 @@
 //! Receiving makes no syscall and allocates nothing (checked by `tests/ipc_no_alloc.rs`).
 
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
-use iceoryx2::prelude::{ipc, PortName};
+use iceoryx2::prelude::{ipc, PortFactory as _, PortName};
 
 use super::error::IpcError;
 use super::node::Role;

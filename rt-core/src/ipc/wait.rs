@@ -83,10 +83,13 @@ mod tests {
     #[test]
     fn returns_the_first_value_found() {
         let mut calls = 0;
-        let (v, _) = wait_with(&WaitPolicy::spin_then_sleep(0, 1_000, 1_000_000_000), || {
-            calls += 1;
-            (calls == 3).then_some(calls)
-        });
+        let (v, _) = wait_with(
+            &WaitPolicy::spin_then_sleep(0, 1_000, 1_000_000_000),
+            || {
+                calls += 1;
+                (calls == 3).then_some(calls)
+            },
+        );
         assert_eq!(v, Some(3));
     }
 
@@ -99,11 +102,15 @@ mod tests {
         });
         assert_eq!((v, calls), (None, 1));
         assert!(waited < 1_000_000_000);
-        let (v, waited) = wait_with(&WaitPolicy::spin_then_sleep(100_000, 100_000, 2_000_000), || {
-            None::<()>
-        });
+        let (v, waited) = wait_with(
+            &WaitPolicy::spin_then_sleep(100_000, 100_000, 2_000_000),
+            || None::<()>,
+        );
         assert_eq!(v, None);
-        assert!(waited >= 2_000_000, "waited {waited} ns, less than the timeout");
+        assert!(
+            waited >= 2_000_000,
+            "waited {waited} ns, less than the timeout"
+        );
     }
 
     #[test]

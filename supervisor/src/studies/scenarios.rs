@@ -258,8 +258,6 @@ mod tests {
         assert!(e.contains("jack.bore_m"), "{e}");
         let e = bad(&format!("{base}[params.plant.jack]\nbore_mm = 1.0\n"));
         assert!(e.contains("bore_mm"), "{e}");
-        for msg in [e] {
-            assert!(!msg.contains('\n'), "one line: {msg}");
-        }
+        assert!(!e.contains('\n'), "one line: {e}");
     }
 }

@@ -17,9 +17,6 @@ use crate::outputs::trace::{
     Column, TraceFiles, TraceOptions, TraceOutcome, TraceSchema, TraceWriter,
 };
 
-/// The columns every trace begins with.
-pub const LEAD_COLUMNS: &[&str] = &["t_s", "tick"];
-
 /// Resolved timing of a run: the base period and the outer-loop divider.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct RunTiming {
@@ -173,9 +170,8 @@ impl InProcess {
     pub fn step(&mut self, period_ns: u64, row: &mut [f64]) {
         let k = self.k;
         let y = self.plant.sample();
-        let u = self
-            .ctrl
-            .step(k, &sensor_input(&y, self.plant.atmospheric_pa()));
+        let input = sensor_input(&y, self.plant.atmospheric_pa());
+        let u = self.ctrl.step(k, &input);
         if self.trip.is_none() && u.fault != FaultCode::None {
             self.trip = Some(ControllerTrip {
                 code: u.fault,
@@ -189,7 +185,7 @@ impl InProcess {
             self.prev.as_ref(),
             &mut row[PLANT_OFFSET..CONTROL_OFFSET],
         );
-        self.ctrl.record(k, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
+        self.ctrl.record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
         self.prev = Some(plant_command(&u));
         self.k += 1;
     }
