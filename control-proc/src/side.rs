@@ -5,6 +5,7 @@
 //! It knows nothing about processes or clocks: a caller hands it the sample of tick k and gets u_k back.
 
 use rt_core::contract::params::EhaParams;
+use rt_core::contract::payloads::{CommandsV1, SensorsV1};
 use rt_core::contract::scenario::{PositionFeedback as ScenarioFeedback, Scenario};
 
 use crate::config::{ControllerConfig, ResolverAngle};
@@ -95,6 +96,7 @@ pub struct ControlSide {
     ctrl: Controller,
     scenario: Scenario,
     period_ns: u64,
+    p_atm_pa: f64,
 }
 
 impl ControlSide {
@@ -113,6 +115,7 @@ impl ControlSide {
             ctrl,
             scenario: scenario.clone(),
             period_ns,
+            p_atm_pa: params.hydraulic.atmospheric_pa,
         })
     }
 
@@ -129,6 +132,11 @@ impl ControlSide {
         let mut s = *input;
         s.setpoint_elevator_rad = self.setpoint_deg(k) * DEG;
         self.ctrl.tick(k, &s)
+    }
+
+    /// The atmosphere the controller adds to the gauge pressure readings, Pa.
+    pub fn atmospheric_pa(&self) -> f64 {
+        self.p_atm_pa
     }
 
     pub fn controller(&self) -> &Controller {
@@ -177,5 +185,51 @@ impl ControlSide {
             f64::from(u.fault as u16),
         ];
         out[..vals.len()].copy_from_slice(&vals);
+    }
+}
+
+/// The controller's input from the `sensors` channel: a copy of every reading, the gauge pressures made
+/// absolute with the controller's nominal atmosphere.
+pub fn sensor_input_from_payload(s: &SensorsV1, p_atm_pa: f64) -> SensorInput {
+    SensorInput {
+        tick: s.tick,
+        x_jack_m: s.x_jack_m,
+        omega_motor_rad_s: s.omega_motor_rad_s,
+        rotor_angle_rad: s.theta_resolver_rad,
+        i_a_a: s.i_a_a,
+        i_b_a: s.i_b_a,
+        e_bus_v: s.v_bus_v,
+        p1_pa: s.p1_pa + p_atm_pa,
+        p2_pa: s.p2_pa + p_atm_pa,
+        elevator_angle_rad: s.elevator_angle_rad,
+        mode_valve_active: s.mode_valve_position > 0.5,
+        status_flags: s.status_flags,
+        setpoint_elevator_rad: s.elevator_ref_rad,
+    }
+}
+
+/// u_k as it travels on the `commands` channel.
+pub fn commands_payload(u: &CommandOutput, publish_ns: u64, flags: u32) -> CommandsV1 {
+    CommandsV1 {
+        tick: u.tick,
+        publish_ns,
+        ka: u.ka,
+        kb: u.kb,
+        kc: u.kc,
+        theta_ref_rad: u.theta_ref_rad,
+        x_jack_ref_m: u.x_jack_ref_m,
+        theta_controlled_rad: u.theta_controlled_rad,
+        omega_ref_rad_s: u.omega_ref_rad_s,
+        cem_ref_nm: u.cem_ref_nm,
+        isd_ref_a: u.isd_ref_a,
+        isq_ref_a: u.isq_ref_a,
+        isd_a: u.isd_a,
+        isq_a: u.isq_a,
+        vsd_v: u.vsd_v,
+        vsq_v: u.vsq_v,
+        mode_valve_cmd: u32::from(u.mode_valve_active),
+        drive_enable: u32::from(u.drive_enable),
+        fault_code: u32::from(u.fault as u16),
+        flags,
     }
 }

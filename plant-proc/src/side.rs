@@ -212,6 +212,15 @@ impl PlantSide {
     pub fn atmospheric_pa(&self) -> f64 {
         self.p_atm_pa
     }
+    /// The command being applied (its `tick` is u64::MAX for the trim command of tick 0).
+    pub fn applied(&self) -> &Command {
+        &self.applied
+    }
+    /// Go safe: the EHA's fail-safe from this tick on (mode valve to damping, inverter off), as if commanded.
+    pub fn command_safe(&mut self) {
+        self.applied.drive_enable = false;
+        self.applied.mode_valve_active = false;
+    }
     /// Commands that were not there when due.
     pub fn late_commands(&self) -> u64 {
         self.late_commands
@@ -227,21 +236,20 @@ impl PlantSide {
         self.plant.sensors()
     }
 
-    /// Advances from t_k to t_{k+1}. `cmd` is the newest command received; it is applied when it is u_{k-1}
-    /// (or newer), else the held command goes on and a late command is counted (never at tick 0: the trim
-    /// command covers it). The plant's half of row k is written into `row` before integrating.
+    /// Advances from t_k to t_{k+1}. `cmd` is the newest command received (u_{k-1} when it came in time): a
+    /// command newer than the one applied is taken; when the applied one is not u_{k-1} the tick counts a late
+    /// command (never tick 0: the trim command covers it). The plant's half of row k is written into `row`
+    /// before integrating.
     pub fn step(&mut self, k: u64, cmd: Option<&Command>, row: &mut [f64]) {
         self.apply_faults(k);
-        match cmd {
-            Some(c) if k > 0 && c.tick.wrapping_add(1) >= k && c.tick != u64::MAX => {
+        if let Some(c) = cmd {
+            if self.applied.tick == u64::MAX || c.tick > self.applied.tick {
                 self.applied = *c;
-                self.late = false;
             }
-            _ if k == 0 => self.late = false,
-            _ => {
-                self.late = true;
-                self.late_commands += 1;
-            }
+        }
+        self.late = k > 0 && self.applied.tick.wrapping_add(1) != k;
+        if self.late {
+            self.late_commands += 1;
         }
         let t = k as f64 * self.period_ns as f64 * 1e-9;
         let (altitude_m, airspeed_kmh) = self.scenario.flight_at(t);
@@ -323,5 +331,51 @@ impl PlantSide {
             self.plant.faults().mask() as f64,
         ];
         row[..vals.len()].copy_from_slice(&vals);
+    }
+}
+
+/// The plant's sample as it travels on the `sensors` channel (a copy of every reading; the flight condition
+/// and the set point at t_k ride along for monitors). `release_ns` and `publish_ns` are wall-clock data of
+/// the exchange, never part of the trace.
+pub fn sensors_payload(
+    y: &SensorSample,
+    k: u64,
+    release_ns: u64,
+    publish_ns: u64,
+    side: &PlantSide,
+) -> rt_core::contract::payloads::SensorsV1 {
+    let t = k as f64 * side.period_ns as f64 * 1e-9;
+    let (altitude_m, airspeed_kmh) = side.scenario.flight_at(t);
+    rt_core::contract::payloads::SensorsV1 {
+        tick: k,
+        release_ns,
+        publish_ns,
+        x_jack_m: y.jack_position_m,
+        omega_motor_rad_s: y.motor_speed_rad_s,
+        theta_resolver_rad: y.rotor_angle_rad,
+        i_a_a: y.phase_current_a_a,
+        i_b_a: y.phase_current_b_a,
+        v_bus_v: y.dc_bus_voltage_v,
+        p1_pa: y.chamber1_pressure_pa,
+        p2_pa: y.chamber2_pressure_pa,
+        elevator_angle_rad: y.elevator_angle_rad,
+        mode_valve_position: y.mode_valve_position,
+        elevator_ref_rad: side.scenario.setpoint_deg(t) * DEG,
+        altitude_m,
+        airspeed_m_s: airspeed_kmh / 3.6,
+        status_flags: y.flags,
+        reserved: 0,
+    }
+}
+
+/// The command the plant applies, from the `commands` channel.
+pub fn command_from_payload(c: &rt_core::contract::payloads::CommandsV1) -> Command {
+    Command {
+        tick: c.tick,
+        ka: c.ka,
+        kb: c.kb,
+        kc: c.kc,
+        drive_enable: c.drive_enable == 1,
+        mode_valve_active: c.mode_valve_cmd == 1,
     }
 }

@@ -11,4 +11,6 @@
 pub mod contract;
 pub mod exec;
 pub mod ipc;
+pub mod process;
+pub mod shm_ring;
 pub mod units;

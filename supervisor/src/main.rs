@@ -2,6 +2,7 @@
 
 mod error;
 mod outputs;
+mod running;
 mod studies;
 mod tools;
 
@@ -23,6 +24,10 @@ enum Command {
     Doctor(tools::doctor::DoctorArgs),
     /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop.
     Bench(tools::bench::BenchArgs),
+    /// Run a scenario with the two real-time processes (eha-plant, eha-control) under this supervisor, in
+    /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for
+    /// `eha replay`.
+    Run(running::run_cmd::RunArgs),
     /// Run a scenario in process (plant and controller in one thread, logical clock): the deterministic
     /// reference. Writes a run directory: report.json, trace.csv, the resolved scenario, parameters, plots.
     Sim(studies::sim_cmd::SimArgs),
@@ -45,6 +50,7 @@ fn main() {
         Command::Doctor(a) => tools::doctor::run(a),
         Command::Bench(a) => tools::bench::run(a),
         Command::Aero(a) => tools::aero::run(a),
+        Command::Run(a) => running::run_cmd::run(a),
         Command::Sim(a) => studies::sim_cmd::run(a),
         Command::Check(a) => studies::scenarios::check(a),
         Command::Scenarios(a) => studies::scenarios::list(a),

@@ -3,4 +3,5 @@
 pub mod channels;
 pub mod params;
 pub mod payloads;
+pub mod run_config;
 pub mod scenario;

@@ -370,6 +370,17 @@ impl Scenario {
         Ok(sc)
     }
 
+    /// Parses a resolved scenario that the supervisor validated and wrote (the processes' copy): the syntax
+    /// and the shape are checked, the values are not checked again.
+    pub fn from_resolved_toml(text: &str) -> Result<Scenario, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Syntax {
+            line: e
+                .span()
+                .map_or(0, |s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+            message: e.message().replace('\n', " "),
+        })
+    }
+
     /// The resolved scenario (every default filled in) as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()

@@ -370,6 +370,17 @@ impl<C: Clock> Executor<C> {
         });
     }
 
+    /// Skips forward so that the next tick run is `k` (a reader that fell behind its input jumps to the
+    /// newest sample); the ticks passed over are counted as skipped. Does nothing if `k` is not ahead.
+    pub fn skip_to(&mut self, k: u64) {
+        if k > self.next {
+            let k = self.end.map_or(k, |e| k.min(e));
+            self.counters.skipped += k - self.next;
+            self.next = k;
+            self.catch_up_left = 0;
+        }
+    }
+
     /// Runs `body` on every tick until the run's end (`start` must have given one, or `body` loops forever).
     pub fn run(&mut self, mut body: impl FnMut(&Tick, &C)) {
         while let Some(tick) = self.next_tick() {

@@ -5,6 +5,7 @@
 //! Receiving makes no syscall and allocates nothing (checked by `tests/ipc_no_alloc.rs`).
 
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{ipc, PortFactory as _, PortName};
 
 use super::error::IpcError;
@@ -131,8 +132,19 @@ impl<T: Payload> Subscriber<T> {
         self.service.dynamic_config().number_of_publishers()
     }
 
-    /// Waits (polling every 100 us, at most `timeout_ns`) until the channel's publisher exists. For the
-    /// start-up handshake.
+    /// Connects to newly arrived publishers now (maps their data segments), so that the first receive of
+    /// the loop does not do that work.
+    pub fn update_connections(&self) -> Result<(), IpcError> {
+        self.port
+            .update_connections()
+            .map_err(|reason| IpcError::Connect {
+                channel: self.channel,
+                reason,
+            })
+    }
+
+    /// Waits (polling every 100 us, at most `timeout_ns`) until the channel's publisher exists, then
+    /// connects to it. For the start-up handshake.
     pub fn wait_for_publisher(&self, timeout_ns: u64) -> Result<(), IpcError> {
         let (found, waited_ns) = poll_until(timeout_ns, || {
             let c = self.publisher_count();
@@ -147,6 +159,6 @@ impl<T: Payload> Subscriber<T> {
                 waited_ms: waited_ns / 1_000_000,
             });
         }
-        Ok(())
+        self.update_connections()
     }
 }

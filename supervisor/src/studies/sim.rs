@@ -5,10 +5,11 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use control_proc::side::{ControlSide, CONTROL_COLUMNS};
-use control_proc::{CommandOutput, FaultCode, OperatingPoint, SensorInput};
-use plant_proc::sensors::SensorSample;
-use plant_proc::side::{Command, PlantSide, PLANT_COLUMNS};
+use control_proc::side::{
+    commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS,
+};
+use control_proc::{FaultCode, OperatingPoint};
+use plant_proc::side::{command_from_payload, sensors_payload, Command, PlantSide, PLANT_COLUMNS};
 use rt_core::units::parse_duration_ns;
 
 use super::scenarios::Loaded;
@@ -78,41 +79,16 @@ pub fn trace_schema() -> Result<TraceSchema, CliError> {
     TraceSchema::new(cols)
 }
 
+/// The time of tick `k`, s: the one formula every mode uses for the `t_s` column (it is hashed).
+#[inline]
+pub fn tick_time_s(k: u64, period_ns: u64) -> f64 {
+    k as f64 * period_ns as f64 * 1e-9
+}
+
 /// Row layout offsets.
 pub const PLANT_OFFSET: usize = 2;
 pub const CONTROL_OFFSET: usize = 2 + PLANT_COLUMNS.len();
 pub const ROW_LEN: usize = CONTROL_OFFSET + CONTROL_COLUMNS.len();
-
-/// The sample the controller sees (the channel's conversion: a copy, plus gauge -> absolute pressure).
-pub fn sensor_input(y: &SensorSample, p_atm_pa: f64) -> SensorInput {
-    SensorInput {
-        tick: y.tick,
-        x_jack_m: y.jack_position_m,
-        omega_motor_rad_s: y.motor_speed_rad_s,
-        rotor_angle_rad: y.rotor_angle_rad,
-        i_a_a: y.phase_current_a_a,
-        i_b_a: y.phase_current_b_a,
-        e_bus_v: y.dc_bus_voltage_v,
-        p1_pa: y.chamber1_pressure_pa + p_atm_pa,
-        p2_pa: y.chamber2_pressure_pa + p_atm_pa,
-        elevator_angle_rad: y.elevator_angle_rad,
-        mode_valve_active: y.mode_valve_position > 0.5,
-        status_flags: y.flags,
-        setpoint_elevator_rad: 0.0,
-    }
-}
-
-/// The command the plant applies (the channel's conversion).
-pub fn plant_command(u: &CommandOutput) -> Command {
-    Command {
-        tick: u.tick,
-        ka: u.ka,
-        kb: u.kb,
-        kc: u.kc,
-        drive_enable: u.drive_enable,
-        mode_valve_active: u.mode_valve_active,
-    }
-}
 
 /// The controller's trim from the plant's.
 pub fn operating_point(p: &PlantSide) -> OperatingPoint {
@@ -169,8 +145,9 @@ impl InProcess {
     #[inline]
     pub fn step(&mut self, period_ns: u64, row: &mut [f64]) {
         let k = self.k;
-        let y = self.plant.sample();
-        let input = sensor_input(&y, self.plant.atmospheric_pa());
+        // Through the channels' payloads, exactly as the two processes exchange them.
+        let y = sensors_payload(&self.plant.sample(), k, 0, 0, &self.plant);
+        let input = sensor_input_from_payload(&y, self.ctrl.atmospheric_pa());
         let u = self.ctrl.step(k, &input);
         if self.trip.is_none() && u.fault != FaultCode::None {
             self.trip = Some(ControllerTrip {
@@ -178,7 +155,7 @@ impl InProcess {
                 tick: k,
             });
         }
-        row[0] = k as f64 * period_ns as f64 * 1e-9;
+        row[0] = tick_time_s(k, period_ns);
         row[1] = k as f64;
         self.plant.step(
             k,
@@ -186,7 +163,7 @@ impl InProcess {
             &mut row[PLANT_OFFSET..CONTROL_OFFSET],
         );
         self.ctrl.record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
-        self.prev = Some(plant_command(&u));
+        self.prev = Some(command_from_payload(&commands_payload(&u, 0, 0)));
         self.k += 1;
     }
 }

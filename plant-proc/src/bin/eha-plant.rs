@@ -1,0 +1,257 @@
+//! `eha-plant`: the plant / load emulator process. Started by `eha run`, which writes its run configuration.
+//!
+//! Reads top to bottom: arguments, the plant, real-time setup, channels, start, loop, drain and exit. Each
+//! tick k: publish y_k at the release, look up u_{k-1}, apply it (or hold the newest older and count a late
+//! command), integrate [t_k, t_{k+1}), write the record. Real time paces it with the executor (re-anchor on
+//! a host stall by default); lockstep waits for each command with a bounded timeout.
+
+use plant_proc::side::{command_from_payload, sensors_payload, PlantSide, PLANT_COLUMNS};
+use rt_core::contract::channels::{Channel, RunId};
+use rt_core::contract::params::EhaParams;
+use rt_core::contract::payloads::{
+    CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV1, SupervisorCommand,
+};
+use rt_core::contract::run_config::{RunConfig, RunMode};
+use rt_core::contract::scenario::Scenario;
+use rt_core::exec::clock::{Clock, MonotonicClock};
+use rt_core::exec::executor::{ExecConfig, Executor};
+use rt_core::exec::rt_setup::{self, RtRequest};
+use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPolicy};
+use rt_core::process;
+use rt_core::shm_ring::RingWriter;
+
+/// Status every 10th tick: 1 kHz at 10 kHz.
+const STATUS_EVERY_TICKS: u64 = 10;
+/// Lockstep: spin this long for the peer's command before sleeping (normal priority, own CPU).
+const LOCKSTEP_SPIN_NS: u64 = 50_000;
+const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
+/// Row: the tick, then the plant's trace columns.
+const ROW_LEN: usize = 1 + PLANT_COLUMNS.len();
+
+fn main() {
+    let code = match run() {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("eha-plant: error: {e}");
+            3
+        }
+    };
+    std::process::exit(code);
+}
+
+fn run() -> Result<(), String> {
+    let parent_alive = process::install_stop_signals();
+    let cfg = process::load_config("eha-plant")?;
+    if !parent_alive {
+        return Err("the supervisor is already gone".into());
+    }
+    let mut side = build_plant(&cfg)?;
+
+    if cfg.mode == RunMode::Realtime {
+        let report = rt_setup::apply_to_current_thread(&RtRequest {
+            fifo_priority: cfg.plant.priority,
+            cpus: cfg.plant.cpu.map(|c| vec![c]),
+            lock_memory: true,
+            prefault_stack_bytes: 256 * 1024,
+            prefault_heap_bytes: 4 << 20,
+            timer_slack_ns: Some(1),
+        });
+        for w in report.warnings() {
+            eprintln!("eha-plant: warning: {w}");
+        }
+    } else if let Some(cpu) = cfg.plant.cpu {
+        let _ = rt_setup::apply_to_current_thread(&RtRequest {
+            cpus: Some(vec![cpu]),
+            ..RtRequest::default()
+        });
+    }
+
+    let run_id = RunId::new(&cfg.run_id).map_err(|e| e.to_string())?;
+    let node = RunNode::open(&run_id, Role::Plant).map_err(|e| e.to_string())?;
+    let mut ports = Ports {
+        sensors: node.publisher::<SensorsV1>(Channel::Sensors).map_err(|e| e.to_string())?,
+        commands: node.tick_subscriber::<CommandsV1>(Channel::Commands).map_err(|e| e.to_string())?,
+        status: node.publisher::<StatusV1>(Channel::StatusPlant).map_err(|e| e.to_string())?,
+        interlock: node.subscriber::<InterlockV1>(Channel::Interlock).map_err(|e| e.to_string())?,
+        ring: RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN).map_err(|e| e.to_string())?,
+        status_msg: StatusV1 {
+            process_id: std::process::id(),
+            role: ProcessRole::Plant.as_u32(),
+            ..StatusV1::default()
+        },
+    };
+
+    ports.publish_status(ProcessState::Ready, 0)?;
+    let anchor = wait_for_start(&mut ports, &cfg)?;
+    let outcome = match cfg.mode {
+        RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
+        RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
+    };
+    let final_state = if outcome.is_ok() { ProcessState::Exited } else { ProcessState::Fault };
+    let last = ports.status_msg.tick;
+    ports.publish_status(final_state, last)?;
+    ports.ring.close();
+    outcome
+}
+
+/// The channels, the record ring and the status being published.
+struct Ports {
+    sensors: Publisher<SensorsV1>,
+    commands: TickSubscriber<CommandsV1>,
+    status: Publisher<StatusV1>,
+    interlock: Subscriber<InterlockV1>,
+    ring: RingWriter,
+    status_msg: StatusV1,
+}
+
+impl Ports {
+    fn publish_status(&mut self, state: ProcessState, tick: u64) -> Result<(), String> {
+        let s = &mut self.status_msg;
+        s.heartbeat += 1;
+        s.tick = tick;
+        s.state = state.as_u32();
+        s.records_written = self.ring.written();
+        s.records_dropped = self.ring.dropped();
+        s.publish_ns = MonotonicClock.now_ns();
+        self.status.send(s).map(|_| ()).map_err(|e| e.to_string())
+    }
+
+    /// The supervisor's newest command word (Stop ends the run early).
+    fn supervisor_says_stop(&mut self) -> bool {
+        matches!(self.interlock.latest(), Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32())
+    }
+}
+
+fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
+    let params = EhaParams::from_toml(&process::read_file(&cfg.plant_params_file)?)
+        .map_err(|e| format!("{}: {e}", cfg.plant_params_file))?;
+    let scenario = Scenario::from_resolved_toml(&process::read_file(&cfg.scenario_file)?)
+        .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
+    PlantSide::new(&params, &scenario, cfg.period_ns).map_err(|e| e.to_string())
+}
+
+/// Waits (bounded) for the supervisor's Run with the common anchor.
+fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
+    let policy = WaitPolicy::sleeping(200_000, cfg.start_timeout_ns);
+    let (got, _) = rt_core::ipc::wait::wait_with(&policy, || {
+        if process::stop_requested() {
+            return Some(None);
+        }
+        match ports.interlock.latest() {
+            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => Some(Some(m.anchor_ns)),
+            Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32() => Some(None),
+            _ => None,
+        }
+    });
+    match got {
+        Some(Some(anchor)) => Ok(anchor),
+        Some(None) => Err("stopped before the start".into()),
+        None => Err(format!("no start from the supervisor within {} ms", cfg.start_timeout_ns / 1_000_000)),
+    }
+}
+
+/// One tick of the plant, the same in both modes: y_k out, the newest command in, integrate, record.
+#[inline]
+fn plant_tick(
+    side: &mut PlantSide,
+    ports: &mut Ports,
+    k: u64,
+    cmd: Option<&CommandsV1>,
+    row: &mut [f64; ROW_LEN],
+) -> Result<(), String> {
+    let cmd = cmd.map(command_from_payload);
+    row[0] = k as f64;
+    side.step(k, cmd.as_ref(), &mut row[1..]);
+    ports.ring.push(row);
+    Ok(())
+}
+
+fn publish_sample(side: &PlantSide, ports: &mut Ports, k: u64, release_ns: u64) -> Result<(), String> {
+    let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);
+    ports.sensors.send(&y).map(|_| ()).map_err(|e| e.to_string())
+}
+
+fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Result<(), String> {
+    let policy = WaitPolicy::spin_then_sleep(LOCKSTEP_SPIN_NS, LOCKSTEP_SLEEP_STEP_NS, cfg.lockstep_timeout_ns);
+    let mut row = [0.0; ROW_LEN];
+    for k in 0..cfg.ticks {
+        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+            return Err(format!("stopped at tick {k}"));
+        }
+        publish_sample(side, ports, k, 0)?;
+        let cmd = if k == 0 {
+            None
+        } else {
+            let (lookup, _) = ports.commands.wait_tick(k - 1, &policy).map_err(|e| e.to_string())?;
+            match lookup.found {
+                Some(c) => Some(c),
+                None => {
+                    return Err(format!(
+                        "lockstep: command u_{} did not arrive within {} ms",
+                        k - 1,
+                        cfg.lockstep_timeout_ns / 1_000_000
+                    ))
+                }
+            }
+        };
+        plant_tick(side, ports, k, cmd.as_ref(), &mut row)?;
+        ports.status_msg.late_commands = side.late_commands();
+        if k % STATUS_EVERY_TICKS == 0 {
+            ports.publish_status(ProcessState::Running, k)?;
+        }
+    }
+    Ok(())
+}
+
+fn run_realtime(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports, anchor: u64) -> Result<(), String> {
+    let policy = cfg
+        .plant_stall_policy
+        .parse()
+        .map_err(|e: rt_core::exec::schedule::ScheduleError| e.to_string())?;
+    let exec_cfg = ExecConfig::new(cfg.period_ns).with_phase_ns(0).with_policy(policy);
+    let mut exec = Executor::new(MonotonicClock, exec_cfg).map_err(|e| e.to_string())?;
+    exec.start(anchor, 0, Some(cfg.ticks));
+    let mut row = [0.0; ROW_LEN];
+    let mut newest: Option<CommandsV1> = None;
+    let mut wake_max = 0u64;
+    while let Some(tick) = exec.next_tick() {
+        wake_max = wake_max.max(tick.wake_latency_ns);
+        let k = tick.index;
+        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+            side.command_safe();
+            return Err(format!("stopped at tick {k}"));
+        }
+        // The release of tick k as the timeline has it now (after a re-anchor: the wake).
+        let release = exec.timeline().release_ns(k);
+        publish_sample(side, ports, k, release)?;
+        if k > 0 {
+            let lookup = ports.commands.take_tick(k - 1).map_err(|e| e.to_string())?;
+            if let Some(c) = lookup.found.or(lookup.newest_older) {
+                if newest.is_none_or(|n| c.tick > n.tick) {
+                    newest = Some(c);
+                }
+            }
+        }
+        plant_tick(side, ports, k, newest.as_ref(), &mut row)?;
+        if k % STATUS_EVERY_TICKS == 0 {
+            let c = exec.counters();
+            let s = &mut ports.status_msg;
+            s.late_commands = side.late_commands();
+            s.overruns = c.overruns;
+            s.stalls = c.stalls;
+            s.stall_ns_total = c.stall_ns_total;
+            s.wake_latency_ns_max = wake_max;
+            ports.publish_status(ProcessState::Running, k)?;
+        }
+        exec.finish(&tick);
+    }
+    let c = *exec.counters();
+    let s = &mut ports.status_msg;
+    s.late_commands = side.late_commands();
+    s.overruns = c.overruns;
+    s.stalls = c.stalls;
+    s.stall_ns_total = c.stall_ns_total;
+    s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
+    s.exec_ns_max = exec.exec_hist().summary().max_ns;
+    rt_core::process::write_loop_histograms(&cfg.run_dir, "plant", exec.wake_hist(), exec.exec_hist())
+}

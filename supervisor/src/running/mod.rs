@@ -1,0 +1,6 @@
+//! Running and watching the real-time processes: `eha run` (real time and lockstep), the record merge, the
+//! replay schedule, and `eha clean`.
+
+pub mod merge;
+pub mod run_cmd;
+pub mod schedule;

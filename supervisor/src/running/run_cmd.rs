@@ -1,0 +1,554 @@
+//! `eha run`: the two real-time processes under the supervisor, in real time or lockstep.
+//!
+//! Before anything starts: the scenario is validated, the binaries found, the output directory created (it
+//! must not exist), leftovers of killed runs cleaned. Then: the run's files (resolved scenario, parameter
+//! sets, run configuration, record rings), the supervisor's node and ports, the two children, their Ready,
+//! the common anchor, and while they run: drain the rings into the trace, watch the children and their
+//! status, relay nothing yet. At the end: the report (same keys as `eha sim`), the schedule for replay.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use plant_proc::side::{PlantSide, PLANT_COLUMNS};
+use control_proc::side::CONTROL_COLUMNS;
+use rt_core::contract::channels::{Channel, RunId};
+use rt_core::contract::params::EhaParams;
+use rt_core::contract::payloads::{InterlockV1, ProcessState, StatusV1, SupervisorCommand};
+use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
+use rt_core::contract::scenario::Scenario;
+use rt_core::exec::clock::{Clock, MonotonicClock};
+use rt_core::ipc::{cleanup_stale, Role, RunNode};
+use rt_core::shm_ring::{remove_stale, ring_dir, ring_path, RingReader};
+use rt_core::units::parse_duration_ns;
+
+use super::merge::Merger;
+use super::schedule::Schedule;
+use crate::error::{CliError, CliResult};
+use crate::outputs::report::Counters;
+use crate::outputs::run_dir::create_run_dir;
+use crate::outputs::trace::{TraceFiles, TraceOptions, TraceWriter};
+use crate::studies::scenarios::load;
+use crate::studies::sim::{operating_point, resolve_timing, trace_schema, SimRun};
+use crate::studies::sim_cmd::{build_report, finish, write_run_dir};
+
+/// Records each ring holds: 2 s at 10 kHz (the supervisor drains every millisecond).
+const RING_SECONDS: u64 = 2;
+/// How long the children may take to report Ready.
+const READY_TIMEOUT: Duration = Duration::from_secs(20);
+/// Real time: the anchor is this far after the Run command, so both processes are waiting when it comes.
+const START_LEAD_NS: u64 = 50_000_000;
+/// The supervisor's loop period (drain, watch, heartbeat).
+const SUPERVISOR_PERIOD: Duration = Duration::from_millis(1);
+
+/// Arguments of `eha run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scenario file or built-in name (default: paper-case).
+    pub scenario: Option<String>,
+    /// realtime (time-triggered, SCHED_FIFO where permitted) or lockstep (no wall clock, bit-reproducible).
+    #[arg(long, default_value = "realtime", value_name = "MODE")]
+    pub mode: String,
+    /// Output directory (must not exist). Default: runs/<UTC time>-<scenario>.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Where eha-plant and eha-control are (default: next to this executable).
+    #[arg(long, value_name = "DIR")]
+    pub bin_dir: Option<PathBuf>,
+    /// trace.csv keeps every Nth tick (the hash and records.bin cover every tick).
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub decimate: u32,
+    /// Real time: the CPU of both real-time processes (default: the last CPU).
+    #[arg(long, value_name = "N")]
+    pub cpu: Option<usize>,
+    /// Real time: the plant's SCHED_FIFO priority; the controller runs one above it (default 80).
+    #[arg(long, default_value_t = 80, value_name = "P")]
+    pub priority: u8,
+    /// Lockstep: the longest wait for the peer's sample before the run fails.
+    #[arg(long, default_value = "10s", value_name = "DURATION")]
+    pub lockstep_timeout: String,
+    /// Print the report as JSON instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `eha run`.
+pub fn run(args: &RunArgs) -> CliResult {
+    let mode = match args.mode.as_str() {
+        "realtime" => RunMode::Realtime,
+        "lockstep" => RunMode::Lockstep,
+        m => {
+            return Err(CliError::invalid(format!(
+                "--mode {m}: unknown mode (valid: realtime, lockstep)"
+            )))
+        }
+    };
+    if args.decimate == 0 {
+        return Err(CliError::invalid("--decimate 0: out of range (valid 1 to 1000000)"));
+    }
+    if !(1..=98).contains(&args.priority) {
+        return Err(CliError::invalid(format!(
+            "--priority {}: out of range (valid 1 to 98: the controller runs one above)",
+            args.priority
+        )));
+    }
+    let cpus = online_cpus();
+    if let Some(c) = args.cpu {
+        if !cpus.contains(&c) {
+            return Err(CliError::invalid(format!(
+                "--cpu {c}: no such CPU on this machine (valid {:?})",
+                cpus
+            )));
+        }
+    }
+    let lockstep_timeout_ns = parse_duration_ns(&args.lockstep_timeout)
+        .ok()
+        .filter(|t| (1_000_000..=3_600_000_000_000).contains(t))
+        .ok_or_else(|| {
+            CliError::invalid(format!(
+                "--lockstep-timeout {}: not a duration in range (valid 1ms to 1h)",
+                args.lockstep_timeout
+            ))
+        })?;
+    let mut l = load(args.scenario.as_deref())?;
+    let timing = resolve_timing(&mut l)?;
+    let bins = find_binaries(args.bin_dir.as_deref())?;
+    let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
+    let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
+
+    // Leftovers of killed runs: never an error for the user.
+    let _ = cleanup_stale();
+    let _ = remove_stale(&ring_dir());
+
+    let run_id = RunId::unique("run");
+    let plant_side = PlantSide::new(&l.plant, &l.scenario, timing.period_ns)
+        .map_err(|e| CliError::invalid(format!("{}: {e}", l.source)))?;
+    let op = operating_point(&plant_side);
+    drop(plant_side);
+
+    // The processes' files; each must read back exactly as the supervisor has it.
+    let write = |name: &str, text: &str| -> Result<String, CliError> {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))?;
+        Ok(p.display().to_string())
+    };
+    let scenario_file = write("scenario.toml", &l.scenario.to_toml())?;
+    let plant_params_file = write("params.plant.toml", &l.plant.to_toml())?;
+    let controller_params_file = write("params.controller.toml", &l.controller.to_toml())?;
+    check_round_trip(&l.scenario, &l.plant, &l.controller, &dir)?;
+
+    let last_cpu = *cpus.last().unwrap_or(&0);
+    let (plant_place, control_place) = match mode {
+        RunMode::Realtime => {
+            let cpu = Some(args.cpu.unwrap_or(last_cpu));
+            (
+                Placement { cpu, priority: Some(args.priority) },
+                Placement { cpu, priority: Some(args.priority + 1) },
+            )
+        }
+        // Lockstep: normal priority, each process on its own CPU where there are two.
+        RunMode::Lockstep => {
+            let first = cpus.first().copied();
+            let (a, b) = if cpus.len() >= 2 { (Some(last_cpu), first) } else { (None, None) };
+            (Placement { cpu: a, priority: None }, Placement { cpu: b, priority: None })
+        }
+    };
+    let plant_ring_path = ring_path(run_id.as_str(), "plant");
+    let control_ring_path = ring_path(run_id.as_str(), "control");
+    let capacity = RING_SECONDS * 1_000_000_000 / timing.period_ns;
+    let mut plant_ring = RingReader::create(&plant_ring_path, 1 + PLANT_COLUMNS.len(), capacity)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut control_ring = RingReader::create(&control_ring_path, 1 + CONTROL_COLUMNS.len(), capacity)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let cfg = RunConfig {
+        run_id: run_id.as_str().to_string(),
+        mode,
+        period_ns: timing.period_ns,
+        outer_loop_divider: timing.outer_loop_divider,
+        controller_phase_ns: timing.controller_phase_ns,
+        ticks: timing.ticks,
+        plant_stall_policy: l
+            .scenario
+            .timing
+            .plant_stall_policy
+            .clone()
+            .unwrap_or_else(|| "re-anchor".into()),
+        trim: TrimBits::from_values([
+            op.x_jack_m,
+            op.elevator_angle_rad,
+            op.isq_a,
+            op.omega_motor_rad_s,
+            op.p1_pa,
+            op.p2_pa,
+        ]),
+        plant: plant_place,
+        control: control_place,
+        scenario_file,
+        plant_params_file,
+        controller_params_file,
+        run_dir: dir.display().to_string(),
+        plant_ring: plant_ring_path.display().to_string(),
+        control_ring: control_ring_path.display().to_string(),
+        lockstep_timeout_ns,
+        start_timeout_ns: READY_TIMEOUT.as_nanos() as u64,
+    };
+    let config_file = write("run.toml", &cfg.to_toml())?;
+
+    let _ = rt_core::process::install_stop_signals();
+    let node = RunNode::open(&run_id, Role::Supervisor).map_err(|e| CliError::infra(e.to_string()))?;
+    let mut interlock = node
+        .publisher::<InterlockV1>(Channel::Interlock)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut status_plant = node
+        .subscriber::<StatusV1>(Channel::StatusPlant)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut status_control = node
+        .subscriber::<StatusV1>(Channel::StatusControl)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut word = InterlockV1 {
+        command: SupervisorCommand::Wait.as_u32(),
+        ..InterlockV1::default()
+    };
+    let publish = |w: &mut InterlockV1, pub_: &mut rt_core::ipc::Publisher<InterlockV1>| {
+        w.supervisor_heartbeat += 1;
+        w.publish_ns = MonotonicClock.now_ns();
+        let _ = pub_.send(w);
+    };
+    publish(&mut word, &mut interlock);
+
+    let mut children = Children::spawn(&bins, &config_file, &dir)?;
+
+    // Both Ready, bounded; a child that dies first ends the run.
+    let t0 = Instant::now();
+    loop {
+        let p = status_plant.latest().ok().flatten();
+        let c = status_control.latest().ok().flatten();
+        let ready = |s: Option<StatusV1>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
+        if ready(p) && ready(c) {
+            break;
+        }
+        if let Some(msg) = children.exited_early() {
+            return Err(CliError::infra(format!("{msg} before it was ready (see {}/*.log)", dir.display())));
+        }
+        if rt_core::process::stop_requested() || t0.elapsed() > READY_TIMEOUT {
+            children.stop();
+            return Err(CliError::infra(format!(
+                "the processes did not report ready within {} s (see {}/*.log)",
+                READY_TIMEOUT.as_secs(),
+                dir.display()
+            )));
+        }
+        publish(&mut word, &mut interlock);
+        std::thread::sleep(SUPERVISOR_PERIOD);
+    }
+
+    let files = TraceFiles::in_dir(&dir, true);
+    let topts = TraceOptions {
+        decimate: args.decimate,
+        memory_decimate: if timing.ticks <= 600_000 { 1 } else { args.decimate },
+        expected_rows: timing.ticks,
+        ..TraceOptions::default()
+    };
+    let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;
+    let mut merger = Merger::new(timing.period_ns);
+
+    word.command = SupervisorCommand::Run.as_u32();
+    word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
+    publish(&mut word, &mut interlock);
+    let wall0 = Instant::now();
+    let mut interrupted = false;
+    let mut push_err: Option<CliError> = None;
+    loop {
+        plant_ring.drain(|r| merger.push_plant(r));
+        control_ring.drain(|r| merger.push_control(r));
+        merger.emit(false, |row| {
+            if push_err.is_none() {
+                if let Err(e) = writer.push(row) {
+                    push_err = Some(e);
+                }
+            }
+        });
+        let _ = status_plant.latest();
+        let _ = status_control.latest();
+        if children.all_exited() {
+            break;
+        }
+        if rt_core::process::stop_requested() && !interrupted {
+            interrupted = true;
+            word.command = SupervisorCommand::Stop.as_u32();
+        }
+        publish(&mut word, &mut interlock);
+        std::thread::sleep(SUPERVISOR_PERIOD);
+    }
+    let wall_s = wall0.elapsed().as_secs_f64();
+    plant_ring.drain(|r| merger.push_plant(r));
+    control_ring.drain(|r| merger.push_control(r));
+    merger.emit(true, |row| {
+        if push_err.is_none() {
+            if let Err(e) = writer.push(row) {
+                push_err = Some(e);
+            }
+        }
+    });
+    if let Some(e) = push_err {
+        return Err(e);
+    }
+    let trace = writer.finish()?;
+    let dropped = plant_ring.dropped() + control_ring.dropped();
+    let _ = plant_ring.remove();
+    let _ = control_ring.remove();
+    let final_plant = status_plant.latest().ok().flatten().unwrap_or_default();
+    let final_control = status_control.latest().ok().flatten().unwrap_or_default();
+    drop(interlock);
+    drop(status_plant);
+    drop(status_control);
+    drop(node);
+
+    let exit = children.exit_summary();
+    let counts = merger.counts();
+    let schedule = Schedule {
+        schema_version: 1,
+        ticks: timing.ticks,
+        controller_skipped: std::mem::take(&mut merger.skipped_ticks),
+        applied_exceptions: std::mem::take(&mut merger.applied_exceptions),
+    };
+    write(
+        "schedule.json",
+        &serde_json::to_string(&schedule).map_err(|e| CliError::infra(e.to_string()))?,
+    )?;
+
+    let sim_run = SimRun {
+        timing,
+        trace,
+        wall_s,
+        trip: None,
+        late_commands: counts.late_commands,
+    };
+    let mut report = build_report(&l, &sim_run, mode.name())?;
+    report.counters = Counters {
+        late_commands: counts.late_commands,
+        controller_skips: counts.controller_skips,
+        stalls: final_plant.stalls + final_control.stalls,
+        stall_ns_total: final_plant.stall_ns_total + final_control.stall_ns_total,
+        overruns: final_plant.overruns + final_control.overruns,
+        dropped_records: dropped,
+    };
+    report.timing = serde_json::json!({
+        "period_ns": timing.period_ns,
+        "outer_loop_divider": timing.outer_loop_divider,
+        "controller_phase_ns": timing.controller_phase_ns,
+        "run_id": run_id.as_str(),
+        "processes": {
+            "plant": status_json(&final_plant, &exit.plant),
+            "control": status_json(&final_control, &exit.control),
+        },
+        "merge": {
+            "rows": counts.rows,
+            "misordered": counts.misordered,
+        },
+    });
+    if counts.rows != timing.ticks {
+        report.failures.push(format!(
+            "the records hold {} of {} ticks (a process ended early: {}; {})",
+            counts.rows, timing.ticks, exit.plant, exit.control
+        ));
+    }
+    if interrupted {
+        report.failures.push("interrupted (SIGINT/SIGTERM): the run stopped early".into());
+    }
+    if !report.failures.is_empty() {
+        report.result = "fail";
+    }
+    write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
+    if !exit.ok && !interrupted {
+        eprintln!("eha: a process failed: {}; {} (see {}/*.log)", exit.plant, exit.control, dir.display());
+    }
+    finish(&dir, &report, args.json)
+}
+
+fn status_json(s: &StatusV1, exit: &str) -> serde_json::Value {
+    serde_json::json!({
+        "exit": exit,
+        "heartbeat": s.heartbeat,
+        "last_tick": s.tick,
+        "late_commands": s.late_commands,
+        "skips": s.skips,
+        "overruns": s.overruns,
+        "stalls": s.stalls,
+        "stall_ns_total": s.stall_ns_total,
+        "exec_ns_max": s.exec_ns_max,
+        "wake_latency_ns_max": s.wake_latency_ns_max,
+        "records_written": s.records_written,
+        "records_dropped": s.records_dropped,
+        "state": ProcessState::from_u32(s.state).map_or("unknown", |p| p.as_str()),
+    })
+}
+
+/// The scenario and parameter files must read back exactly as the supervisor holds them: the processes
+/// build from them.
+fn check_round_trip(s: &Scenario, plant: &EhaParams, ctrl: &EhaParams, dir: &Path) -> Result<(), CliError> {
+    let read = |n: &str| std::fs::read_to_string(dir.join(n)).map_err(|e| CliError::infra(format!("{n}: {e}")));
+    let s2 = Scenario::from_resolved_toml(&read("scenario.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
+    let p2 = EhaParams::from_toml(&read("params.plant.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
+    let c2 = EhaParams::from_toml(&read("params.controller.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
+    if &s2 != s || &p2 != plant || &c2 != ctrl {
+        return Err(CliError::infra("the resolved scenario or parameters do not read back exactly"));
+    }
+    Ok(())
+}
+
+/// The two binaries: next to this executable, or in `--bin-dir`.
+pub struct Binaries {
+    pub plant: PathBuf,
+    pub control: PathBuf,
+}
+
+pub fn find_binaries(bin_dir: Option<&Path>) -> Result<Binaries, CliError> {
+    let dir = match bin_dir {
+        Some(d) => d.to_path_buf(),
+        None => std::env::current_exe()
+            .ok()
+            .and_then(|p| p.parent().map(Path::to_path_buf))
+            .ok_or_else(|| CliError::infra("cannot tell where this executable is; give --bin-dir"))?,
+    };
+    let find = |name: &str| {
+        let p = dir.join(name);
+        if p.is_file() {
+            Ok(p)
+        } else {
+            Err(CliError::invalid(format!(
+                "missing binary {name} in {} (build with `cargo build --release --workspace`, or give --bin-dir)",
+                dir.display()
+            )))
+        }
+    };
+    Ok(Binaries {
+        plant: find("eha-plant")?,
+        control: find("eha-control")?,
+    })
+}
+
+fn online_cpus() -> Vec<usize> {
+    rt_core::exec::rt_setup::process_allowed_cpus().unwrap_or_else(|_| vec![0])
+}
+
+/// The two children: spawned, watched, reaped by pid.
+struct Children {
+    plant: Child,
+    control: Child,
+    plant_status: Option<std::process::ExitStatus>,
+    control_status: Option<std::process::ExitStatus>,
+}
+
+/// How the children ended.
+struct ExitSummary {
+    ok: bool,
+    plant: String,
+    control: String,
+}
+
+impl Children {
+    fn spawn(bins: &Binaries, config: &str, dir: &Path) -> Result<Children, CliError> {
+        let start = |bin: &Path, log: &str| -> Result<Child, CliError> {
+            let log_path = dir.join(log);
+            let out = std::fs::File::create(&log_path)
+                .map_err(|e| CliError::infra(format!("{}: {e}", log_path.display())))?;
+            let err = out
+                .try_clone()
+                .map_err(|e| CliError::infra(format!("{}: {e}", log_path.display())))?;
+            Command::new(bin)
+                .arg("--config")
+                .arg(config)
+                .stdin(Stdio::null())
+                .stdout(out)
+                .stderr(err)
+                .spawn()
+                .map_err(|e| CliError::infra(format!("{}: cannot start: {e}", bin.display())))
+        };
+        let plant = start(&bins.plant, "plant.log")?;
+        let control = match start(&bins.control, "control.log") {
+            Ok(c) => c,
+            Err(e) => {
+                let mut plant = plant;
+                let _ = plant.kill();
+                let _ = plant.wait();
+                return Err(e);
+            }
+        };
+        Ok(Children {
+            plant,
+            control,
+            plant_status: None,
+            control_status: None,
+        })
+    }
+
+    fn poll(&mut self) {
+        if self.plant_status.is_none() {
+            self.plant_status = self.plant.try_wait().ok().flatten();
+        }
+        if self.control_status.is_none() {
+            self.control_status = self.control.try_wait().ok().flatten();
+        }
+    }
+
+    fn all_exited(&mut self) -> bool {
+        self.poll();
+        self.plant_status.is_some() && self.control_status.is_some()
+    }
+
+    fn exited_early(&mut self) -> Option<String> {
+        self.poll();
+        if let Some(s) = self.plant_status {
+            self.stop();
+            return Some(format!("eha-plant exited ({s})"));
+        }
+        if let Some(s) = self.control_status {
+            self.stop();
+            return Some(format!("eha-control exited ({s})"));
+        }
+        None
+    }
+
+    /// SIGTERM both, then SIGKILL what is left after 2 s; reaps both.
+    fn stop(&mut self) {
+        for c in [&self.plant, &self.control] {
+            // SAFETY: kill on our own child's pid.
+            unsafe {
+                libc::kill(c.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
+        let t0 = Instant::now();
+        while !self.all_exited() && t0.elapsed() < Duration::from_secs(2) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if self.plant_status.is_none() {
+            let _ = self.plant.kill();
+            self.plant_status = self.plant.wait().ok();
+        }
+        if self.control_status.is_none() {
+            let _ = self.control.kill();
+            self.control_status = self.control.wait().ok();
+        }
+    }
+
+    fn exit_summary(&mut self) -> ExitSummary {
+        self.poll();
+        let d = |s: Option<std::process::ExitStatus>, who: &str| match s {
+            Some(s) if s.success() => (true, format!("{who} exited 0")),
+            Some(s) => (false, format!("{who} {s}")),
+            None => (false, format!("{who} still running")),
+        };
+        let (a, plant) = d(self.plant_status, "eha-plant");
+        let (b, control) = d(self.control_status, "eha-control");
+        ExitSummary { ok: a && b, plant, control }
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        if !self.all_exited() {
+            self.stop();
+        }
+    }
+}
