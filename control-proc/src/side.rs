@@ -68,7 +68,6 @@ pub fn config_for(nominal: &NominalModel, p: &EhaParams, scenario: &Scenario) ->
 
 /// The controller's half of a trace row: its set points and internals for tick k (from u_k).
 pub const CONTROL_COLUMNS: &[&str] = &[
-    "setpoint_deg",
     "theta_ref_deg",
     "theta_controlled_deg",
     "x_jack_ref_m",
@@ -146,7 +145,7 @@ impl ControlSide {
     /// Writes the controller's half of the row of tick `k` (see [`CONTROL_COLUMNS`]); `input` is the sample
     /// u answered (its rotor angle gives the phase-current set points, the inverse Park of the dq ones).
     #[inline]
-    pub fn record(&self, k: u64, input: &SensorInput, u: &CommandOutput, out: &mut [f64]) {
+    pub fn record(&self, _k: u64, input: &SensorInput, u: &CommandOutput, out: &mut [f64]) {
         let r = 1.0 / DEG;
         let theta_e = match self.ctrl.config().resolver {
             ResolverAngle::Mechanical => {
@@ -162,7 +161,6 @@ impl ControlSide {
             SinCos::of(theta_e),
         ));
         let vals = [
-            self.setpoint_deg(k),
             u.theta_ref_rad * r,
             u.theta_controlled_rad * r,
             u.x_jack_ref_m,

@@ -51,6 +51,7 @@ pub struct TrimSummary {
 
 /// The plant's half of a trace row (the state at t_k and what acts on [t_k, t_{k+1})). Pressures absolute.
 pub const PLANT_COLUMNS: &[&str] = &[
+    "setpoint_deg",
     "elevator_angle_deg",
     "elevator_rate_deg_s",
     "x_jack_m",
@@ -264,7 +265,7 @@ impl PlantSide {
             gust_nm: 0.0,
             motor_speed_override_rad_s: None,
         };
-        self.record(&inputs, row);
+        self.record(t, &inputs, row);
         self.plant.tick(&inputs);
     }
 
@@ -284,12 +285,13 @@ impl PlantSide {
         }
     }
 
-    fn record(&self, inputs: &Inputs, row: &mut [f64]) {
+    fn record(&self, t: f64, inputs: &Inputs, row: &mut [f64]) {
         let x = &self.plant.state().x;
         let d = self.plant.diagnostics_with(inputs);
         let y = self.plant.sensors();
         let c = &self.applied;
         let vals = [
+            self.scenario.setpoint_deg(t),
             x.theta_el_rad / DEG,
             x.omega_el_rad_s / DEG,
             x.x_jack_m(),

@@ -28,6 +28,8 @@ enum Command {
     /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for
     /// `eha replay`.
     Run(running::run_cmd::RunArgs),
+    /// Re-execute a run of `eha run` in one process with its recorded schedule and check its trace hash.
+    Replay(studies::replay::ReplayArgs),
     /// Run a scenario in process (plant and controller in one thread, logical clock): the deterministic
     /// reference. Writes a run directory: report.json, trace.csv, the resolved scenario, parameters, plots.
     Sim(studies::sim_cmd::SimArgs),
@@ -52,6 +54,7 @@ fn main() {
         Command::Aero(a) => tools::aero::run(a),
         Command::Run(a) => running::run_cmd::run(a),
         Command::Sim(a) => studies::sim_cmd::run(a),
+        Command::Replay(a) => studies::replay::run(a),
         Command::Check(a) => studies::scenarios::check(a),
         Command::Scenarios(a) => studies::scenarios::list(a),
         Command::Params => studies::scenarios::params(),

@@ -29,7 +29,7 @@ const STATUS_EVERY_TICKS: u64 = 10;
 const LOCKSTEP_SPIN_NS: u64 = 50_000;
 const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
 /// Real time: a late sample is polled in sleeps of this length (never a spin at SCHED_FIFO).
-const LATE_SAMPLE_SLEEP_NS: u64 = 5_000;
+const LATE_SAMPLE_SLEEP_NS: u64 = 10_000;
 const ROW_LEN: usize = 1 + CONTROL_COLUMNS.len();
 
 fn main() {
@@ -85,6 +85,7 @@ fn run() -> Result<(), String> {
         },
     };
 
+    connect_peers(&ports, cfg.start_timeout_ns)?;
     ports.publish_status(ProcessState::Ready, 0)?;
     let anchor = wait_for_start(&mut ports, &cfg)?;
     let outcome = match cfg.mode {
@@ -122,6 +123,15 @@ impl Ports {
     fn supervisor_says_stop(&mut self) -> bool {
         matches!(self.interlock.latest(), Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32())
     }
+}
+
+/// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens in
+/// the loop.
+fn connect_peers(ports: &Ports, timeout_ns: u64) -> Result<(), String> {
+    ports.commands.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
+    ports.status.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
+    ports.sensors.subscriber().wait_for_publisher(timeout_ns).map_err(|e| e.to_string())?;
+    ports.interlock.wait_for_publisher(timeout_ns).map_err(|e| e.to_string())
 }
 
 fn build_controller(cfg: &RunConfig) -> Result<ControlSide, String> {
@@ -203,52 +213,53 @@ fn run_realtime(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports, anch
         .with_policy(StallPolicy::SkipToLatest);
     let mut exec = Executor::new(MonotonicClock, exec_cfg).map_err(|e| e.to_string())?;
     exec.start(anchor, 0, Some(cfg.ticks));
+    // A late sample: short sleeps for at most one period (DESIGN.md section 2), then the tick is skipped.
     let late_wait = WaitPolicy::sleeping(LATE_SAMPLE_SLEEP_NS, period);
+    // Then the next sample is waited for as long as the plant may stall (its own re-anchor covers it).
+    let next_wait = WaitPolicy::sleeping(period / 2, cfg.lockstep_timeout_ns);
     let mut row = [0.0; ROW_LEN];
     let mut wake_max = 0u64;
-    let mut skipped_before = false;
     let mut answered = 0u64;
+    let mut skipped_before = false;
     while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
         if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
             return Err(format!("stopped at tick {k}"));
         }
-        let mut lookup = ports.sensors.take_tick(k).map_err(|e| e.to_string())?;
-        if lookup.found.is_none() && !lookup.newer_seen() {
-            // Not there yet: short sleeps, at most one period.
-            lookup = ports.sensors.wait_tick(k, &late_wait).map_err(|e| e.to_string())?.0;
+        let mut sample = newest_from(ports, k, None)?;
+        if sample.is_none() {
+            sample = newest_from(ports, k, Some(&late_wait))?;
         }
-        let sample = match lookup.found {
-            Some(y) => Some(y),
-            // Behind the plant (a stall of our own): answer the newest sample.
-            None if lookup.newer_seen() => ports.sensors.take_newest().map_err(|e| e.to_string())?,
-            None => None,
-        };
-        match sample {
-            Some(y) => {
-                if y.tick > k {
-                    exec.skip_to(y.tick + 1);
-                    skipped_before = true;
-                }
-                let flags = if skipped_before || tick.skipped_before > 0 { command_flags::SKIPPED_BEFORE } else { 0 };
-                answer(side, ports, &y, flags, &mut row)?;
-                answered += 1;
-                skipped_before = false;
-                // Follow the plant: tick y.tick + 1 releases at y's release + T + phase.
-                if y.release_ns > 0 {
-                    exec.set_anchor(y.release_ns.saturating_sub(y.tick * period));
-                }
+        if sample.is_none() {
+            // y_k did not come within a period: k is skipped; answer the next sample when it comes.
+            skipped_before = true;
+            if k + 1 < cfg.ticks {
+                sample = newest_from(ports, k + 1, Some(&next_wait))?;
             }
-            None => {
-                // y_k never came within a period: a skip (counted as unanswered); wait for the next one.
+        }
+        if let Some(y) = sample {
+            if y.tick > k {
                 skipped_before = true;
+            }
+            exec.skip_to(y.tick + 1);
+            let flags = if skipped_before || tick.skipped_before > 0 {
+                command_flags::SKIPPED_BEFORE
+            } else {
+                0
+            };
+            answer(side, ports, &y, flags, &mut row)?;
+            answered += 1;
+            skipped_before = false;
+            // Follow the plant: tick y.tick + 1 releases at y's release + T + phase.
+            if y.release_ns > 0 {
+                exec.set_anchor(y.release_ns.saturating_sub(y.tick * period));
             }
         }
         if k % STATUS_EVERY_TICKS == 0 {
             let c = exec.counters();
             let s = &mut ports.status_msg;
-            // Every tick up to the newest is answered or skipped.
+            // Every tick before the next one is answered or skipped.
             s.skips = exec.next_index().saturating_sub(answered);
             s.overruns = c.overruns;
             s.stalls = c.stalls;
@@ -267,4 +278,36 @@ fn run_realtime(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports, anch
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
     rt_core::process::write_loop_histograms(&cfg.run_dir, "control", exec.wake_hist(), exec.exec_hist())
+}
+
+/// The sample of tick `k`, or the newest newer one (the controller fell behind: it answers the newest);
+/// with `wait`, waits for either as the policy says. Older samples are consumed and not answered.
+fn newest_from(ports: &mut Ports, k: u64, wait: Option<&WaitPolicy>) -> Result<Option<SensorsV1>, String> {
+    let lookup = match wait {
+        None => ports.sensors.take_tick(k).map_err(|e| e.to_string())?,
+        Some(policy) => {
+            let mut newer = false;
+            let (got, _) = rt_core::ipc::wait::wait_with(policy, || match ports.sensors.take_tick(k) {
+                Ok(l) if l.found.is_some() => Some(Ok(l)),
+                Ok(l) if l.newer_seen() => {
+                    newer = true;
+                    Some(Ok(l))
+                }
+                Ok(_) => None,
+                Err(e) => Some(Err(e.to_string())),
+            });
+            let _ = newer;
+            match got {
+                Some(r) => r?,
+                None => return Ok(None),
+            }
+        }
+    };
+    if let Some(y) = lookup.found {
+        return Ok(Some(y));
+    }
+    if lookup.newer_seen() {
+        return ports.sensors.take_newest().map_err(|e| e.to_string());
+    }
+    Ok(None)
 }

@@ -81,6 +81,7 @@ fn run() -> Result<(), String> {
         },
     };
 
+    connect_peers(&ports, cfg.start_timeout_ns)?;
     ports.publish_status(ProcessState::Ready, 0)?;
     let anchor = wait_for_start(&mut ports, &cfg)?;
     let outcome = match cfg.mode {
@@ -120,6 +121,15 @@ impl Ports {
     fn supervisor_says_stop(&mut self) -> bool {
         matches!(self.interlock.latest(), Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32())
     }
+}
+
+/// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens in
+/// the loop.
+fn connect_peers(ports: &Ports, timeout_ns: u64) -> Result<(), String> {
+    ports.sensors.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
+    ports.status.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
+    ports.commands.subscriber().wait_for_publisher(timeout_ns).map_err(|e| e.to_string())?;
+    ports.interlock.wait_for_publisher(timeout_ns).map_err(|e| e.to_string())
 }
 
 fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {

@@ -9,12 +9,12 @@
 //! (`/dev/shm/iox2_*_node.*.global_mgmt`, 16 bytes, one per iceoryx2 installation) is persistent by design
 //! and is not a leftover.
 
+use std::time::Duration;
+
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeCleanupFailure, NodeState, NodeView};
 use iceoryx2::prelude::{ipc, CallbackProgression};
 use iceoryx2::service::Service as _;
-
-use std::time::Duration;
 
 use super::error::IpcError;
 use super::node::quiet_iceoryx2_logs;
@@ -34,6 +34,11 @@ pub struct CleanupReport {
     pub alive: usize,
     /// Nodes this process may not inspect (another user's) or in an inconsistent state; left alone.
     pub unreadable: usize,
+    /// Dead nodes whose resources could not be removed (e.g. left by another iceoryx2 version, or another
+    /// user's); left alone, never in the way of a run since every run has its own services.
+    pub failed: usize,
+    /// Why the first of them failed.
+    pub first_failure: Option<NodeCleanupFailure>,
 }
 
 /// Longest wait for another process that is cleaning the same dead node.
@@ -41,18 +46,21 @@ pub const CLEANUP_WAIT: Duration = Duration::from_secs(2);
 
 /// Removes the resources (shared memory, files, services) of every dead iceoryx2 node on this machine.
 /// Safe at any time: live nodes are never touched. When another process is cleaning the same node, waits
-/// (at most [`CLEANUP_WAIT`]) until it is done, so that on return every node found dead is gone. Called at
-/// every start and by `eha clean`.
+/// (at most [`CLEANUP_WAIT`]) until it is done, so that on return every node found dead is gone. A node
+/// that cannot be cleaned is counted in the report, not an error: only a failure to list the nodes is.
+/// Called at every start and by `eha clean`.
 pub fn cleanup_stale() -> Result<CleanupReport, IpcError> {
     quiet_iceoryx2_logs();
     let mut report = CleanupReport::default();
-    let mut failure: Option<IpcError> = None;
+    let fail = |report: &mut CleanupReport, reason: NodeCleanupFailure| {
+        report.failed += 1;
+        report.first_failure.get_or_insert(reason);
+    };
     Node::<ipc::Service>::list(Config::global_config(), |state| {
         match state {
             NodeState::Alive(_) => report.alive += 1,
             NodeState::Dead(view) => {
                 report.dead += 1;
-                let node = format!("{:?}", view.id());
                 match view.clone().try_remove_stale_resources() {
                     Ok(()) => report.removed += 1,
                     Err(NodeCleanupFailure::ResourcesAlreadyCleanedUp) => {
@@ -61,18 +69,10 @@ pub fn cleanup_stale() -> Result<CleanupReport, IpcError> {
                     Err(NodeCleanupFailure::AnotherInstanceIsCleaningUpTheNode) => {
                         match view.blocking_remove_stale_resources(CLEANUP_WAIT) {
                             Ok(()) => report.removed_by_other += 1,
-                            Err(reason) => {
-                                if failure.is_none() {
-                                    failure = Some(IpcError::Cleanup { node, reason });
-                                }
-                            }
+                            Err(reason) => fail(&mut report, reason),
                         }
                     }
-                    Err(reason) => {
-                        if failure.is_none() {
-                            failure = Some(IpcError::Cleanup { node, reason });
-                        }
-                    }
+                    Err(reason) => fail(&mut report, reason),
                 }
             }
             NodeState::Inaccessible(_) | NodeState::Undefined(_) => report.unreadable += 1,
@@ -80,10 +80,7 @@ pub fn cleanup_stale() -> Result<CleanupReport, IpcError> {
         CallbackProgression::Continue
     })
     .map_err(IpcError::NodeList)?;
-    match failure {
-        Some(e) => Err(e),
-        None => Ok(report),
-    }
+    Ok(report)
 }
 
 /// Liveness of a node as iceoryx2 sees it.

@@ -2,7 +2,7 @@
 //! The iceoryx2 error values are kept as they are (all `Copy`), so building an error never allocates on the
 //! send and receive paths; only set-up errors carry a `String` (a service or node name).
 
-use iceoryx2::node::{NodeCleanupFailure, NodeCreationFailure, NodeListFailure};
+use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
 use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::update_connections::ConnectionFailure;
@@ -75,9 +75,4 @@ pub enum IpcError {
     NodeList(NodeListFailure),
     #[error("cannot list the iceoryx2 services: {0:?}")]
     ServiceList(ServiceListError),
-    #[error("cannot remove the stale resources of dead node {node}: {reason:?}")]
-    Cleanup {
-        node: String,
-        reason: NodeCleanupFailure,
-    },
 }

@@ -38,8 +38,8 @@ pub struct Merger {
     pub applied_exceptions: Vec<(u64, i64)>,
 }
 
-const LATE_COL: usize = PLANT_OFFSET + 30; // "late_command" in PLANT_COLUMNS (checked in tests)
-const APPLIED_COL: usize = PLANT_OFFSET + 29; // "command_tick_applied"
+const LATE_COL: usize = PLANT_OFFSET + 31; // "late_command" in PLANT_COLUMNS (checked in tests)
+const APPLIED_COL: usize = PLANT_OFFSET + 30; // "command_tick_applied"
 
 impl Merger {
     pub fn new(period_ns: u64) -> Merger {

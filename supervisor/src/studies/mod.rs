@@ -1,6 +1,7 @@
 //! Studies: scenarios (loading, the built-in catalogue), and later sim, replay and campaigns.
 
 pub mod evaluate;
+pub mod replay;
 pub mod scenarios;
 pub mod sim;
 pub mod sim_cmd;

@@ -709,8 +709,6 @@ fn write_files(out: &Path, run: &IpcBenchRun) -> Result<(), CliError> {
 /// Runs the hidden `eha __ipc-peer`: answers the bench's pings on both arms until the stop ping, the
 /// timeout, `PEER_IDLE_EXIT_NS` without a ping, or the death of the bench (PR_SET_PDEATHSIG).
 pub fn run_peer(args: &PeerArgs) -> CliResult {
-    // SAFETY: prctl(PR_SET_PDEATHSIG) with a valid signal number; affects only this process.
-    unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong) };
     let run = RunId::new(&args.run_id)
         .map_err(|e| CliError::invalid(format!("--run-id {}: {e}", args.run_id)))?;
     let timeout_ns = parse_dur(
@@ -719,6 +717,8 @@ pub fn run_peer(args: &PeerArgs) -> CliResult {
         1_000_000_000,
         86_400_000_000_000,
     )?;
+    // SAFETY: prctl(PR_SET_PDEATHSIG) with a valid signal number; affects only this process.
+    unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong) };
     ensure_normal_priority()?;
     if let Some(cpu) = args.cpu {
         pin_to(cpu)?;
@@ -807,5 +807,90 @@ pub fn run_peer(args: &PeerArgs) -> CliResult {
                 )));
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bench: BenchArgs,
+    }
+
+    fn bench_args(args: &[&str]) -> BenchArgs {
+        let mut argv = vec!["eha-bench"];
+        argv.extend_from_slice(args);
+        Cli::try_parse_from(argv).expect("valid flags").bench
+    }
+
+    #[test]
+    fn bad_durations_name_the_flag_and_are_invalid_input() {
+        for (args, flag) in [
+            (&["--duration", "10"][..], "--duration 10"),
+            (&["--duration", "1ms"][..], "--duration 1ms"),
+            (&["--duration", "1s", "--slice", "2s"][..], "--slice 2s"),
+            (&["--slice", "1ms"][..], "--slice 1ms"),
+        ] {
+            let err = validate(&bench_args(args)).expect_err("refused");
+            assert_eq!(err.exit_code(), crate::error::EXIT_INVALID, "{err}");
+            assert!(err.to_string().starts_with(flag), "{err}");
+        }
+    }
+
+    #[test]
+    fn one_process_per_cpu_or_a_clear_error() {
+        match validate(&bench_args(&["--duration", "2s", "--slice", "100ms"])) {
+            Ok(cfg) => {
+                assert_ne!(cfg.bench_cpu, cfg.peer_cpu);
+                assert_eq!(
+                    (cfg.duration_ns, cfg.slice_ns),
+                    (2_000_000_000, 100_000_000)
+                );
+                assert_eq!((cfg.ping_bytes, cfg.pong_bytes), (136, 144));
+            }
+            Err(e) => assert!(e.to_string().contains("needs two CPUs"), "{e}"),
+        }
+    }
+
+    #[test]
+    fn ratios_are_project_over_raw_and_na_without_samples() {
+        let mut a = LatencyHist::new(HIST_HIGHEST_NS);
+        let mut b = LatencyHist::new(HIST_HIGHEST_NS);
+        for v in 1..=1000 {
+            a.record(v * 2);
+            b.record(v);
+        }
+        let r = ratios(&a.summary(), &b.summary());
+        assert_eq!(r.p50, Some(2.0));
+        assert_eq!(r.p99, Some(2.0));
+        let empty = LatencyHist::new(HIST_HIGHEST_NS).summary();
+        assert_eq!(ratios(&a.summary(), &empty).p50, None);
+        assert_eq!(
+            ratios(&a.summary(), &empty).line(),
+            "ratio p50=n/a p99=n/a p99.9=n/a"
+        );
+    }
+
+    #[test]
+    fn the_peer_refuses_a_bad_run_id_before_anything_starts() {
+        let err = run_peer(&PeerArgs {
+            run_id: "no/slash".into(),
+            cpu: None,
+            timeout: "10s".into(),
+        })
+        .expect_err("refused");
+        assert_eq!(err.exit_code(), crate::error::EXIT_INVALID);
+        assert!(err.to_string().contains("--run-id no/slash"), "{err}");
+    }
+
+    #[test]
+    fn raw_services_live_under_the_bench_run() {
+        let run = RunId::new("bench-x").unwrap();
+        assert_eq!(raw_ping_name(&run), "eha/bench-x/raw-ping");
+        assert_eq!(raw_pong_name(&run), "eha/bench-x/raw-pong");
     }
 }
