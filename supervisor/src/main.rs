@@ -22,12 +22,15 @@ enum Command {
     /// Check this machine for real-time work: kernel, scheduling rights, memory locking, clocks, and a
     /// measured 2-second wake-up latency of a bare 10 kHz loop.
     Doctor(tools::doctor::DoctorArgs),
-    /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop.
+    /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop; `--ipc`
+    /// the project's channels with a raw iceoryx2 ping-pong.
     Bench(tools::bench::BenchArgs),
     /// Run a scenario with the two real-time processes (eha-plant, eha-control) under this supervisor, in
     /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for
     /// `eha replay`.
     Run(running::run_cmd::RunArgs),
+    /// Remove what killed runs left behind (iceoryx2 resources of dead nodes, stale record rings).
+    Clean(running::clean::CleanArgs),
     /// Re-execute a run of `eha run` in one process with its recorded schedule and check its trace hash.
     Replay(studies::replay::ReplayArgs),
     /// Run a scenario in process (plant and controller in one thread, logical clock): the deterministic
@@ -41,6 +44,9 @@ enum Command {
     Params,
     /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
     Aero(tools::aero::AeroArgs),
+    /// The peer process of `eha bench --ipc` (started by it, not by users).
+    #[command(name = "__ipc-peer", hide = true)]
+    IpcPeer(tools::bench_ipc::PeerArgs),
 }
 
 fn main() {
@@ -52,9 +58,11 @@ fn main() {
         Command::Doctor(a) => tools::doctor::run(a),
         Command::Bench(a) => tools::bench::run(a),
         Command::Aero(a) => tools::aero::run(a),
+        Command::IpcPeer(a) => tools::bench_ipc::run_peer(a),
         Command::Run(a) => running::run_cmd::run(a),
         Command::Sim(a) => studies::sim_cmd::run(a),
         Command::Replay(a) => studies::replay::run(a),
+        Command::Clean(a) => running::clean::run(a),
         Command::Check(a) => studies::scenarios::check(a),
         Command::Scenarios(a) => studies::scenarios::list(a),
         Command::Params => studies::scenarios::params(),

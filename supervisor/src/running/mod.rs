@@ -1,6 +1,7 @@
 //! Running and watching the real-time processes: `eha run` (real time and lockstep), the record merge, the
 //! replay schedule, and `eha clean`.
 
+pub mod clean;
 pub mod merge;
 pub mod run_cmd;
 pub mod schedule;

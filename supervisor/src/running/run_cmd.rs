@@ -217,6 +217,16 @@ pub fn run(args: &RunArgs) -> CliResult {
     publish(&mut word, &mut interlock);
 
     let mut children = Children::spawn(&bins, &config_file, &dir)?;
+    write(
+        "pids.json",
+        &serde_json::json!({
+            "supervisor": std::process::id(),
+            "plant": children.plant.id(),
+            "control": children.control.id(),
+            "run_id": run_id.as_str(),
+        })
+        .to_string(),
+    )?;
 
     // Both Ready, bounded; a child that dies first ends the run.
     let t0 = Instant::now();

@@ -37,6 +37,11 @@ pub struct BenchArgs {
     /// `eha bench` with no part runs it.)
     #[arg(long = "loop")]
     pub loop_part: bool,
+    /// IPC latency: one-way latency through the project's channels between two processes (busy polling,
+    /// normal priority, one process per CPU) beside a raw iceoryx2 ping-pong of the same payload sizes,
+    /// alternating in slices within one run. Uses --duration, --slice, --out and --json.
+    #[arg(long)]
+    pub ipc: bool,
     /// Loop period (e.g. 100us, 50us).
     #[arg(
         long,
@@ -185,6 +190,9 @@ struct StepJson {
 
 /// Runs `eha bench`.
 pub fn run(args: &BenchArgs) -> CliResult {
+    if args.ipc {
+        return super::bench_ipc::run(args);
+    }
     let cfg = validate(args)?;
     let _ = args.loop_part; // the only part for now: runs with or without the flag
     let out = create_run_dir(args.out.as_deref(), "bench-loop")?;

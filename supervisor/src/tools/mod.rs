@@ -1,5 +1,6 @@
-//! Tools: doctor, bench, aero (and later soak, top).
+//! Tools: doctor, bench (loop and IPC), aero (and later soak, top).
 
 pub mod aero;
 pub mod bench;
+pub mod bench_ipc;
 pub mod doctor;
