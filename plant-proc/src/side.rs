@@ -118,7 +118,10 @@ pub struct PlantSide {
 /// on the jack sensor the surface then sits off by the compliance under load (as it will in steady state),
 /// so the run starts without a transient. A few fixed-point steps on the deflection (the compliance offset
 /// barely changes with it) bring the jack-derived angle to the set point within 1e-9 deg.
-fn trimmed_for_controlled_variable(params: &EhaParams, scenario: &Scenario) -> Result<Plant, PlantError> {
+fn trimmed_for_controlled_variable(
+    params: &EhaParams,
+    scenario: &Scenario,
+) -> Result<Plant, PlantError> {
     let (alt, spd) = scenario.initial_flight();
     let target = scenario.setpoint.initial_deg;
     let mut deflection = target;

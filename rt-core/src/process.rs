@@ -37,15 +37,18 @@ pub fn load_config(program: &str) -> Result<RunConfig, String> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--config" => path = args.next(),
-            "--help" | "-h" => {
+            "--help" | "-h" => return Err(format!(
+                "usage: {program} --config RUN.toml (started by `eha run`, which writes the file)"
+            )),
+            other => {
                 return Err(format!(
-                    "usage: {program} --config RUN.toml (started by `eha run`, which writes the file)"
+                    "unknown argument '{other}' (usage: {program} --config RUN.toml)"
                 ))
             }
-            other => return Err(format!("unknown argument '{other}' (usage: {program} --config RUN.toml)")),
         }
     }
-    let path = path.ok_or_else(|| format!("missing --config RUN.toml (usage: {program} --config RUN.toml)"))?;
+    let path = path
+        .ok_or_else(|| format!("missing --config RUN.toml (usage: {program} --config RUN.toml)"))?;
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
     RunConfig::from_toml(&text).map_err(|e| format!("{path}: {e}"))
 }

@@ -140,3 +140,41 @@ fn short_run_writes_files_and_ratios_from_its_own_numbers() {
     assert_eq!(parsed.bins.len(), 2);
     assert_eq!(parsed.total, vec![3000, 3000]);
 }
+
+#[test]
+fn ipc_bench_ratio_comes_from_its_own_numbers() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-ipc").unwrap();
+    let dir = base.path().join("out");
+    let out = run_with_timeout(
+        eha()
+            .args([
+                "bench",
+                "--ipc",
+                "--duration",
+                "1s",
+                "--slice",
+                "100ms",
+                "--json",
+                "--out",
+            ])
+            .arg(&dir),
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("--json prints one object");
+    let arms = r["arms"].as_array().unwrap();
+    assert_eq!(arms[0]["name"], "project");
+    assert_eq!(arms[1]["name"], "raw");
+    for (key, field) in [("p50", "p50_ns"), ("p99", "p99_ns"), ("p999", "p999_ns")] {
+        let num = arms[0]["one_way"][field].as_u64().unwrap() as f64;
+        let den = arms[1]["one_way"][field].as_u64().unwrap() as f64;
+        if den > 0.0 {
+            let ratio = r["ratio_project_vs_raw"][key].as_f64().unwrap();
+            assert!((ratio - num / den).abs() < 1e-12, "{key}");
+        }
+    }
+    for a in arms {
+        assert!(a["one_way"]["count"].as_u64().unwrap() > 1000, "{a}");
+    }
+    assert!(dir.join("latency.hlog").is_file());
+}

@@ -19,9 +19,17 @@ fn report(dir: &Path) -> Value {
 }
 
 fn run_json(args: &[&str], out: &Path) -> (Option<i32>, Value) {
-    let r = run_with_timeout(eha().args(args).arg("--json").arg("--out").arg(out), Duration::from_secs(300));
+    let r = run_with_timeout(
+        eha().args(args).arg("--json").arg("--out").arg(out),
+        Duration::from_secs(300),
+    );
     assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
-    assert!(out.join("report.json").is_file(), "{args:?}: {} {}", r.stdout, r.stderr);
+    assert!(
+        out.join("report.json").is_file(),
+        "{args:?}: {} {}",
+        r.stdout,
+        r.stderr
+    );
     (r.status.code(), report(out))
 }
 
@@ -29,18 +37,30 @@ fn run_json(args: &[&str], out: &Path) -> (Option<i32>, Value) {
 fn lockstep_hash_equals_in_process_hash() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-lockstep").unwrap();
     for scenario in ["paper-case", "fault-pump-leakage"] {
-        let (c1, sim) = run_json(&["sim", scenario], &base.path().join(format!("{scenario}-sim")));
-        let (c2, ls) = run_json(&["run", scenario, "--mode", "lockstep"], &base.path().join(format!("{scenario}-ls")));
+        let (c1, sim) = run_json(
+            &["sim", scenario],
+            &base.path().join(format!("{scenario}-sim")),
+        );
+        let (c2, ls) = run_json(
+            &["run", scenario, "--mode", "lockstep"],
+            &base.path().join(format!("{scenario}-ls")),
+        );
         assert_eq!((c1, c2), (Some(0), Some(0)), "{scenario}: both pass");
         assert_eq!(sim["mode"], "in-process");
         assert_eq!(ls["mode"], "lockstep");
-        assert_eq!(sim["trace_sha256"], ls["trace_sha256"], "{scenario}: contract 1");
+        assert_eq!(
+            sim["trace_sha256"], ls["trace_sha256"],
+            "{scenario}: contract 1"
+        );
         assert_eq!(ls["counters"]["late_commands"], 0);
         assert_eq!(ls["counters"]["controller_skips"], 0);
         assert_eq!(ls["counters"]["dropped_records"], 0);
         // Tracking accuracy, asserted in lockstep.
         for sp in ls["setpoints"].as_array().unwrap() {
-            assert!(sp["steady_state_error_deg"].as_f64().unwrap().abs() <= 0.02, "{sp}");
+            assert!(
+                sp["steady_state_error_deg"].as_f64().unwrap().abs() <= 0.02,
+                "{sp}"
+            );
         }
     }
 }
@@ -56,11 +76,19 @@ fn realtime_run_accounts_for_every_tick_and_replays_identically() {
     let c = &rt["counters"];
     let p = &rt["timing"]["processes"];
     // Every tick accounted for, at both ends.
-    assert_eq!(rt["timing"]["merge"]["rows"].as_u64(), Some(ticks), "every tick recorded");
+    assert_eq!(
+        rt["timing"]["merge"]["rows"].as_u64(),
+        Some(ticks),
+        "every tick recorded"
+    );
     assert_eq!(rt["timing"]["merge"]["misordered"].as_u64(), Some(0));
     assert_eq!(p["plant"]["records_written"].as_u64(), Some(ticks));
     let skips = c["controller_skips"].as_u64().unwrap();
-    assert_eq!(p["control"]["records_written"].as_u64(), Some(ticks - skips), "answered + skipped = ticks");
+    assert_eq!(
+        p["control"]["records_written"].as_u64(),
+        Some(ticks - skips),
+        "answered + skipped = ticks"
+    );
     // The supervisor's counts (from the records) equal the processes' own.
     assert_eq!(c["late_commands"], p["plant"]["late_commands"]);
     assert_eq!(c["controller_skips"], p["control"]["skips"]);
@@ -70,11 +98,19 @@ fn realtime_run_accounts_for_every_tick_and_replays_identically() {
     // Replay reproduces it, misses or not (contract 3).
     let r = run_with_timeout(eha().arg("replay").arg(&rt_dir), Duration::from_secs(120));
     assert_eq!(r.status.code(), Some(0), "{} {}", r.stdout, r.stderr);
-    assert_eq!(r.stdout.trim(), format!("identical {}", rt["trace_sha256"].as_str().unwrap()));
+    assert_eq!(
+        r.stdout.trim(),
+        format!("identical {}", rt["trace_sha256"].as_str().unwrap())
+    );
     // A run with no miss at all has the lockstep hash (contract 2); asserted only on such runs.
-    let clean = c["late_commands"] == 0 && c["controller_skips"] == 0 && rt["interlock"]["tripped"] == false;
+    let clean = c["late_commands"] == 0
+        && c["controller_skips"] == 0
+        && rt["interlock"]["tripped"] == false;
     if clean {
-        let (_, ls) = run_json(&["run", "paper-case", "--mode", "lockstep"], &base.path().join("ls"));
+        let (_, ls) = run_json(
+            &["run", "paper-case", "--mode", "lockstep"],
+            &base.path().join("ls"),
+        );
         assert_eq!(rt["trace_sha256"], ls["trace_sha256"]);
     } else {
         eprintln!(
@@ -91,7 +127,8 @@ fn replay_of_a_tampered_schedule_names_the_first_difference() {
     let dir = base.path().join("ls");
     let (code, _) = run_json(&["run", "paper-case", "--mode", "lockstep"], &dir);
     assert_eq!(code, Some(0));
-    let mut s: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("schedule.json")).unwrap()).unwrap();
+    let mut s: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("schedule.json")).unwrap()).unwrap();
     s["controller_skipped"] = serde_json::json!([2500]);
     std::fs::write(dir.join("schedule.json"), s.to_string()).unwrap();
     let r = run_with_timeout(eha().arg("replay").arg(&dir), Duration::from_secs(120));
@@ -105,7 +142,11 @@ fn bad_setups_exit_2_before_anything_starts() {
     let empty = base.path().join("empty-bin");
     std::fs::create_dir_all(&empty).unwrap();
     let r = run_with_timeout(
-        eha().args(["run", "--mode", "lockstep", "--bin-dir"]).arg(&empty).arg("--out").arg(base.path().join("x")),
+        eha()
+            .args(["run", "--mode", "lockstep", "--bin-dir"])
+            .arg(&empty)
+            .arg("--out")
+            .arg(base.path().join("x")),
         Duration::from_secs(30),
     );
     assert_eq!(r.status.code(), Some(2), "{}", r.stderr);
@@ -113,9 +154,17 @@ fn bad_setups_exit_2_before_anything_starts() {
     assert!(!base.path().join("x").exists(), "nothing written");
     let exists = base.path().join("exists");
     std::fs::create_dir_all(&exists).unwrap();
-    let r = run_with_timeout(eha().args(["run", "--mode", "lockstep", "--out"]).arg(&exists), Duration::from_secs(30));
+    let r = run_with_timeout(
+        eha()
+            .args(["run", "--mode", "lockstep", "--out"])
+            .arg(&exists),
+        Duration::from_secs(30),
+    );
     assert_eq!(r.status.code(), Some(2), "{}", r.stderr);
-    let r = run_with_timeout(eha().args(["run", "--mode", "warp"]), Duration::from_secs(30));
+    let r = run_with_timeout(
+        eha().args(["run", "--mode", "warp"]),
+        Duration::from_secs(30),
+    );
     assert_eq!(r.status.code(), Some(2));
     assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
 }
@@ -126,15 +175,34 @@ fn two_concurrent_runs_keep_their_own_data() {
     let a = base.path().join("a");
     let b = base.path().join("b");
     let mut ga = ChildGuard::spawn(
-        eha().args(["run", "paper-case", "--mode", "lockstep", "--json", "--out"]).arg(&a).stdout(std::process::Stdio::null()),
+        eha()
+            .args(["run", "paper-case", "--mode", "lockstep", "--json", "--out"])
+            .arg(&a)
+            .stdout(std::process::Stdio::null()),
     )
     .unwrap();
     let mut gb = ChildGuard::spawn(
-        eha().args(["run", "corner-0km-800kmh", "--mode", "lockstep", "--json", "--out"]).arg(&b).stdout(std::process::Stdio::null()),
+        eha()
+            .args([
+                "run",
+                "corner-0km-800kmh",
+                "--mode",
+                "lockstep",
+                "--json",
+                "--out",
+            ])
+            .arg(&b)
+            .stdout(std::process::Stdio::null()),
     )
     .unwrap();
-    let sa = ga.wait_timeout(Duration::from_secs(300)).unwrap().expect("run a ends");
-    let sb = gb.wait_timeout(Duration::from_secs(300)).unwrap().expect("run b ends");
+    let sa = ga
+        .wait_timeout(Duration::from_secs(300))
+        .unwrap()
+        .expect("run a ends");
+    let sb = gb
+        .wait_timeout(Duration::from_secs(300))
+        .unwrap()
+        .expect("run b ends");
     assert!(sa.success() && sb.success());
     let (ra, rb) = (report(&a), report(&b));
     assert_eq!(ra["scenario"], "paper-case");
@@ -154,7 +222,13 @@ fn pid_alive(pid: i64) -> bool {
 
 fn is_zombie(pid: i64) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| s.rsplit(')').next().unwrap_or("").trim_start().starts_with('Z'))
+        .map(|s| {
+            s.rsplit(')')
+                .next()
+                .unwrap_or("")
+                .trim_start()
+                .starts_with('Z')
+        })
         .unwrap_or(true)
 }
 
@@ -163,7 +237,11 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-sigint").unwrap();
     let dir = base.path().join("run");
     let mut g = ChildGuard::spawn(
-        eha().args(["run", "chirp", "--out"]).arg(&dir).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()),
+        eha()
+            .args(["run", "chirp", "--out"])
+            .arg(&dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
     )
     .unwrap();
     // Wait (bounded) until the children are up.
@@ -173,24 +251,39 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(300));
-    let pids: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
+    let pids: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
     // SAFETY: SIGINT to our own child, by pid.
     unsafe {
         libc::kill(g.pid() as libc::pid_t, libc::SIGINT);
     }
-    let status = g.wait_timeout(Duration::from_secs(60)).unwrap().expect("the supervisor ends after SIGINT");
-    assert_eq!(status.code(), Some(1), "ran but did not complete its expectations");
+    let status = g
+        .wait_timeout(Duration::from_secs(60))
+        .unwrap()
+        .expect("the supervisor ends after SIGINT");
+    assert_eq!(
+        status.code(),
+        Some(1),
+        "ran but did not complete its expectations"
+    );
     let run_id = pids["run_id"].as_str().unwrap();
     for who in ["plant", "control"] {
         let pid = pids[who].as_i64().unwrap();
         let t0 = Instant::now();
         while pid_alive(pid) {
-            assert!(t0.elapsed() < Duration::from_secs(10), "{who} ({pid}) ended");
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "{who} ({pid}) ended"
+            );
             std::thread::sleep(Duration::from_millis(20));
         }
         let ring = Path::new("/dev/shm").join(format!("eha-{run_id}-{who}.ring"));
         assert!(!ring.exists(), "{} removed", ring.display());
     }
     let r = report(&dir);
-    assert!(r["failures"].as_array().unwrap().iter().any(|f| f.as_str().unwrap().contains("interrupted")));
+    assert!(r["failures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f.as_str().unwrap().contains("interrupted")));
 }

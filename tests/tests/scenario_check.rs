@@ -22,7 +22,10 @@ fn every_invalid_scenario_exits_2_naming_the_field() {
         ("altitude-out-of-range.toml", "flight.altitude_m"),
         ("negative-duration.toml", "duration_s"),
         ("unknown-fault.toml", "faults[0].kind"),
-        ("setpoint-beyond-travel.toml", "setpoint.segments[0].target_deg"),
+        (
+            "setpoint-beyond-travel.toml",
+            "setpoint.segments[0].target_deg",
+        ),
         ("empty.toml", "empty"),
         ("binary-garbage.toml", "UTF-8"),
         ("unknown-segment-kind.toml", "wiggle"),
@@ -40,8 +43,16 @@ fn every_invalid_scenario_exits_2_naming_the_field() {
         assert_eq!(out.status.code(), Some(2), "{file}: {}", out.stderr);
         let lines: Vec<&str> = out.stderr.lines().collect();
         assert_eq!(lines.len(), 1, "{file}: one line: {:?}", out.stderr);
-        assert!(lines[0].contains(file), "{file}: names the file: {}", lines[0]);
-        assert!(lines[0].contains(needle), "{file}: names {needle}: {}", lines[0]);
+        assert!(
+            lines[0].contains(file),
+            "{file}: names the file: {}",
+            lines[0]
+        );
+        assert!(
+            lines[0].contains(needle),
+            "{file}: names {needle}: {}",
+            lines[0]
+        );
         assert!(!out.stderr.contains("panicked"), "{file}");
         seen += 1;
     }
@@ -64,7 +75,13 @@ fn builtin_scenarios_check_ok() {
         .iter()
         .map(|e| e["name"].as_str().unwrap())
         .collect();
-    for needed in ["paper-case", "corner-0km-800kmh", "corner-11km-200kmh", "rate-limit", "chirp"] {
+    for needed in [
+        "paper-case",
+        "corner-0km-800kmh",
+        "corner-11km-200kmh",
+        "rate-limit",
+        "chirp",
+    ] {
         assert!(names.contains(&needed), "{needed} built in");
     }
     for n in names {

@@ -7,7 +7,9 @@
 //! is skipped; after a stall of its own it skips to the newest sample. Lockstep waits for each sample with a
 //! bounded timeout.
 
-use control_proc::side::{commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS};
+use control_proc::side::{
+    commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS,
+};
 use control_proc::OperatingPoint;
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
@@ -73,11 +75,20 @@ fn run() -> Result<(), String> {
     let run_id = RunId::new(&cfg.run_id).map_err(|e| e.to_string())?;
     let node = RunNode::open(&run_id, Role::Control).map_err(|e| e.to_string())?;
     let mut ports = Ports {
-        sensors: node.tick_subscriber::<SensorsV1>(Channel::Sensors).map_err(|e| e.to_string())?,
-        commands: node.publisher::<CommandsV1>(Channel::Commands).map_err(|e| e.to_string())?,
-        status: node.publisher::<StatusV1>(Channel::StatusControl).map_err(|e| e.to_string())?,
-        interlock: node.subscriber::<InterlockV1>(Channel::Interlock).map_err(|e| e.to_string())?,
-        ring: RingWriter::open(std::path::Path::new(&cfg.control_ring), ROW_LEN).map_err(|e| e.to_string())?,
+        sensors: node
+            .tick_subscriber::<SensorsV1>(Channel::Sensors)
+            .map_err(|e| e.to_string())?,
+        commands: node
+            .publisher::<CommandsV1>(Channel::Commands)
+            .map_err(|e| e.to_string())?,
+        status: node
+            .publisher::<StatusV1>(Channel::StatusControl)
+            .map_err(|e| e.to_string())?,
+        interlock: node
+            .subscriber::<InterlockV1>(Channel::Interlock)
+            .map_err(|e| e.to_string())?,
+        ring: RingWriter::open(std::path::Path::new(&cfg.control_ring), ROW_LEN)
+            .map_err(|e| e.to_string())?,
         status_msg: StatusV1 {
             process_id: std::process::id(),
             role: ProcessRole::Control.as_u32(),
@@ -92,7 +103,11 @@ fn run() -> Result<(), String> {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
     };
-    let final_state = if outcome.is_ok() { ProcessState::Exited } else { ProcessState::Fault };
+    let final_state = if outcome.is_ok() {
+        ProcessState::Exited
+    } else {
+        ProcessState::Fault
+    };
     let last = ports.status_msg.tick;
     ports.publish_status(final_state, last)?;
     ports.ring.close();
@@ -128,10 +143,23 @@ impl Ports {
 /// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens in
 /// the loop.
 fn connect_peers(ports: &Ports, timeout_ns: u64) -> Result<(), String> {
-    ports.commands.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
-    ports.status.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
-    ports.sensors.subscriber().wait_for_publisher(timeout_ns).map_err(|e| e.to_string())?;
-    ports.interlock.wait_for_publisher(timeout_ns).map_err(|e| e.to_string())
+    ports
+        .commands
+        .wait_for_subscribers(1, timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .status
+        .wait_for_subscribers(1, timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .sensors
+        .subscriber()
+        .wait_for_publisher(timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .interlock
+        .wait_for_publisher(timeout_ns)
+        .map_err(|e| e.to_string())
 }
 
 fn build_controller(cfg: &RunConfig) -> Result<ControlSide, String> {
@@ -151,7 +179,14 @@ fn build_controller(cfg: &RunConfig) -> Result<ControlSide, String> {
         p1_pa: t[4],
         p2_pa: t[5],
     };
-    ControlSide::new(&params, &scenario, cfg.period_ns, cfg.outer_loop_divider, &op).map_err(|e| e.to_string())
+    ControlSide::new(
+        &params,
+        &scenario,
+        cfg.period_ns,
+        cfg.outer_loop_divider,
+        &op,
+    )
+    .map_err(|e| e.to_string())
 }
 
 fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
@@ -161,7 +196,9 @@ fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
             return Some(None);
         }
         match ports.interlock.latest() {
-            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => Some(Some(m.anchor_ns)),
+            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => {
+                Some(Some(m.anchor_ns))
+            }
             Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32() => Some(None),
             _ => None,
         }
@@ -169,13 +206,22 @@ fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
     match got {
         Some(Some(anchor)) => Ok(anchor),
         Some(None) => Err("stopped before the start".into()),
-        None => Err(format!("no start from the supervisor within {} ms", cfg.start_timeout_ns / 1_000_000)),
+        None => Err(format!(
+            "no start from the supervisor within {} ms",
+            cfg.start_timeout_ns / 1_000_000
+        )),
     }
 }
 
 /// Answers y_k: u_k published, the record written.
 #[inline]
-fn answer(side: &mut ControlSide, ports: &mut Ports, y: &SensorsV1, flags: u32, row: &mut [f64; ROW_LEN]) -> Result<(), String> {
+fn answer(
+    side: &mut ControlSide,
+    ports: &mut Ports,
+    y: &SensorsV1,
+    flags: u32,
+    row: &mut [f64; ROW_LEN],
+) -> Result<(), String> {
     let k = y.tick;
     let input = sensor_input_from_payload(y, side.atmospheric_pa());
     let u = side.step(k, &input);
@@ -188,15 +234,27 @@ fn answer(side: &mut ControlSide, ports: &mut Ports, y: &SensorsV1, flags: u32, 
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports) -> Result<(), String> {
-    let policy = WaitPolicy::spin_then_sleep(LOCKSTEP_SPIN_NS, LOCKSTEP_SLEEP_STEP_NS, cfg.lockstep_timeout_ns);
+    let policy = WaitPolicy::spin_then_sleep(
+        LOCKSTEP_SPIN_NS,
+        LOCKSTEP_SLEEP_STEP_NS,
+        cfg.lockstep_timeout_ns,
+    );
     let mut row = [0.0; ROW_LEN];
     for k in 0..cfg.ticks {
-        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+        if process::stop_requested()
+            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
+        {
             return Err(format!("stopped at tick {k}"));
         }
-        let (lookup, _) = ports.sensors.wait_tick(k, &policy).map_err(|e| e.to_string())?;
+        let (lookup, _) = ports
+            .sensors
+            .wait_tick(k, &policy)
+            .map_err(|e| e.to_string())?;
         let y = lookup.found.ok_or_else(|| {
-            format!("lockstep: sample y_{k} did not arrive within {} ms", cfg.lockstep_timeout_ns / 1_000_000)
+            format!(
+                "lockstep: sample y_{k} did not arrive within {} ms",
+                cfg.lockstep_timeout_ns / 1_000_000
+            )
         })?;
         answer(side, ports, &y, 0, &mut row)?;
         if k % STATUS_EVERY_TICKS == 0 {
@@ -206,7 +264,12 @@ fn run_lockstep(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports) -> R
     Ok(())
 }
 
-fn run_realtime(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports, anchor: u64) -> Result<(), String> {
+fn run_realtime(
+    cfg: &RunConfig,
+    side: &mut ControlSide,
+    ports: &mut Ports,
+    anchor: u64,
+) -> Result<(), String> {
     let period = cfg.period_ns;
     let exec_cfg = ExecConfig::new(period)
         .with_phase_ns(cfg.controller_phase_ns)
@@ -224,7 +287,9 @@ fn run_realtime(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports, anch
     while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
-        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+        if process::stop_requested()
+            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
+        {
             return Err(format!("stopped at tick {k}"));
         }
         let mut sample = newest_from(ports, k, None)?;
@@ -277,25 +342,35 @@ fn run_realtime(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports, anch
     s.stall_ns_total = c.stall_ns_total;
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
-    rt_core::process::write_loop_histograms(&cfg.run_dir, "control", exec.wake_hist(), exec.exec_hist())
+    rt_core::process::write_loop_histograms(
+        &cfg.run_dir,
+        "control",
+        exec.wake_hist(),
+        exec.exec_hist(),
+    )
 }
 
 /// The sample of tick `k`, or the newest newer one (the controller fell behind: it answers the newest);
 /// with `wait`, waits for either as the policy says. Older samples are consumed and not answered.
-fn newest_from(ports: &mut Ports, k: u64, wait: Option<&WaitPolicy>) -> Result<Option<SensorsV1>, String> {
+fn newest_from(
+    ports: &mut Ports,
+    k: u64,
+    wait: Option<&WaitPolicy>,
+) -> Result<Option<SensorsV1>, String> {
     let lookup = match wait {
         None => ports.sensors.take_tick(k).map_err(|e| e.to_string())?,
         Some(policy) => {
             let mut newer = false;
-            let (got, _) = rt_core::ipc::wait::wait_with(policy, || match ports.sensors.take_tick(k) {
-                Ok(l) if l.found.is_some() => Some(Ok(l)),
-                Ok(l) if l.newer_seen() => {
-                    newer = true;
-                    Some(Ok(l))
-                }
-                Ok(_) => None,
-                Err(e) => Some(Err(e.to_string())),
-            });
+            let (got, _) =
+                rt_core::ipc::wait::wait_with(policy, || match ports.sensors.take_tick(k) {
+                    Ok(l) if l.found.is_some() => Some(Ok(l)),
+                    Ok(l) if l.newer_seen() => {
+                        newer = true;
+                        Some(Ok(l))
+                    }
+                    Ok(_) => None,
+                    Err(e) => Some(Err(e.to_string())),
+                });
             let _ = newer;
             match got {
                 Some(r) => r?,

@@ -69,11 +69,20 @@ fn run() -> Result<(), String> {
     let run_id = RunId::new(&cfg.run_id).map_err(|e| e.to_string())?;
     let node = RunNode::open(&run_id, Role::Plant).map_err(|e| e.to_string())?;
     let mut ports = Ports {
-        sensors: node.publisher::<SensorsV1>(Channel::Sensors).map_err(|e| e.to_string())?,
-        commands: node.tick_subscriber::<CommandsV1>(Channel::Commands).map_err(|e| e.to_string())?,
-        status: node.publisher::<StatusV1>(Channel::StatusPlant).map_err(|e| e.to_string())?,
-        interlock: node.subscriber::<InterlockV1>(Channel::Interlock).map_err(|e| e.to_string())?,
-        ring: RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN).map_err(|e| e.to_string())?,
+        sensors: node
+            .publisher::<SensorsV1>(Channel::Sensors)
+            .map_err(|e| e.to_string())?,
+        commands: node
+            .tick_subscriber::<CommandsV1>(Channel::Commands)
+            .map_err(|e| e.to_string())?,
+        status: node
+            .publisher::<StatusV1>(Channel::StatusPlant)
+            .map_err(|e| e.to_string())?,
+        interlock: node
+            .subscriber::<InterlockV1>(Channel::Interlock)
+            .map_err(|e| e.to_string())?,
+        ring: RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN)
+            .map_err(|e| e.to_string())?,
         status_msg: StatusV1 {
             process_id: std::process::id(),
             role: ProcessRole::Plant.as_u32(),
@@ -88,7 +97,11 @@ fn run() -> Result<(), String> {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
     };
-    let final_state = if outcome.is_ok() { ProcessState::Exited } else { ProcessState::Fault };
+    let final_state = if outcome.is_ok() {
+        ProcessState::Exited
+    } else {
+        ProcessState::Fault
+    };
     let last = ports.status_msg.tick;
     ports.publish_status(final_state, last)?;
     ports.ring.close();
@@ -126,10 +139,23 @@ impl Ports {
 /// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens in
 /// the loop.
 fn connect_peers(ports: &Ports, timeout_ns: u64) -> Result<(), String> {
-    ports.sensors.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
-    ports.status.wait_for_subscribers(1, timeout_ns).map_err(|e| e.to_string())?;
-    ports.commands.subscriber().wait_for_publisher(timeout_ns).map_err(|e| e.to_string())?;
-    ports.interlock.wait_for_publisher(timeout_ns).map_err(|e| e.to_string())
+    ports
+        .sensors
+        .wait_for_subscribers(1, timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .status
+        .wait_for_subscribers(1, timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .commands
+        .subscriber()
+        .wait_for_publisher(timeout_ns)
+        .map_err(|e| e.to_string())?;
+    ports
+        .interlock
+        .wait_for_publisher(timeout_ns)
+        .map_err(|e| e.to_string())
 }
 
 fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
@@ -148,7 +174,9 @@ fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
             return Some(None);
         }
         match ports.interlock.latest() {
-            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => Some(Some(m.anchor_ns)),
+            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => {
+                Some(Some(m.anchor_ns))
+            }
             Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32() => Some(None),
             _ => None,
         }
@@ -156,7 +184,10 @@ fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
     match got {
         Some(Some(anchor)) => Ok(anchor),
         Some(None) => Err("stopped before the start".into()),
-        None => Err(format!("no start from the supervisor within {} ms", cfg.start_timeout_ns / 1_000_000)),
+        None => Err(format!(
+            "no start from the supervisor within {} ms",
+            cfg.start_timeout_ns / 1_000_000
+        )),
     }
 }
 
@@ -176,23 +207,41 @@ fn plant_tick(
     Ok(())
 }
 
-fn publish_sample(side: &PlantSide, ports: &mut Ports, k: u64, release_ns: u64) -> Result<(), String> {
+fn publish_sample(
+    side: &PlantSide,
+    ports: &mut Ports,
+    k: u64,
+    release_ns: u64,
+) -> Result<(), String> {
     let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);
-    ports.sensors.send(&y).map(|_| ()).map_err(|e| e.to_string())
+    ports
+        .sensors
+        .send(&y)
+        .map(|_| ())
+        .map_err(|e| e.to_string())
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Result<(), String> {
-    let policy = WaitPolicy::spin_then_sleep(LOCKSTEP_SPIN_NS, LOCKSTEP_SLEEP_STEP_NS, cfg.lockstep_timeout_ns);
+    let policy = WaitPolicy::spin_then_sleep(
+        LOCKSTEP_SPIN_NS,
+        LOCKSTEP_SLEEP_STEP_NS,
+        cfg.lockstep_timeout_ns,
+    );
     let mut row = [0.0; ROW_LEN];
     for k in 0..cfg.ticks {
-        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+        if process::stop_requested()
+            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
+        {
             return Err(format!("stopped at tick {k}"));
         }
         publish_sample(side, ports, k, 0)?;
         let cmd = if k == 0 {
             None
         } else {
-            let (lookup, _) = ports.commands.wait_tick(k - 1, &policy).map_err(|e| e.to_string())?;
+            let (lookup, _) = ports
+                .commands
+                .wait_tick(k - 1, &policy)
+                .map_err(|e| e.to_string())?;
             match lookup.found {
                 Some(c) => Some(c),
                 None => {
@@ -213,12 +262,19 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
     Ok(())
 }
 
-fn run_realtime(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports, anchor: u64) -> Result<(), String> {
+fn run_realtime(
+    cfg: &RunConfig,
+    side: &mut PlantSide,
+    ports: &mut Ports,
+    anchor: u64,
+) -> Result<(), String> {
     let policy = cfg
         .plant_stall_policy
         .parse()
         .map_err(|e: rt_core::exec::schedule::ScheduleError| e.to_string())?;
-    let exec_cfg = ExecConfig::new(cfg.period_ns).with_phase_ns(0).with_policy(policy);
+    let exec_cfg = ExecConfig::new(cfg.period_ns)
+        .with_phase_ns(0)
+        .with_policy(policy);
     let mut exec = Executor::new(MonotonicClock, exec_cfg).map_err(|e| e.to_string())?;
     exec.start(anchor, 0, Some(cfg.ticks));
     let mut row = [0.0; ROW_LEN];
@@ -227,7 +283,9 @@ fn run_realtime(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports, anchor
     while let Some(tick) = exec.next_tick() {
         wake_max = wake_max.max(tick.wake_latency_ns);
         let k = tick.index;
-        if process::stop_requested() || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop()) {
+        if process::stop_requested()
+            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
+        {
             side.command_safe();
             return Err(format!("stopped at tick {k}"));
         }
@@ -263,5 +321,10 @@ fn run_realtime(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports, anchor
     s.stall_ns_total = c.stall_ns_total;
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
-    rt_core::process::write_loop_histograms(&cfg.run_dir, "plant", exec.wake_hist(), exec.exec_hist())
+    rt_core::process::write_loop_histograms(
+        &cfg.run_dir,
+        "plant",
+        exec.wake_hist(),
+        exec.exec_hist(),
+    )
 }

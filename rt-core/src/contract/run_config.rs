@@ -99,7 +99,14 @@ mod tests {
 
     #[test]
     fn trim_bits_round_trip_exactly() {
-        let v = [-0.0123456789, 0.1527, 44.000000001, -1e-300, 7.1e6, f64::MIN_POSITIVE];
+        let v = [
+            -0.0123456789,
+            0.1527,
+            44.000000001,
+            -1e-300,
+            7.1e6,
+            f64::MIN_POSITIVE,
+        ];
         let t = TrimBits::from_values(v);
         let back = t.values().unwrap();
         for (a, b) in v.iter().zip(back) {

@@ -39,9 +39,10 @@ fn field(path: impl Into<String>, message: impl Into<String>) -> ScenarioError {
 
 fn num(path: &str, value: f64, range: Range) -> Result<(), ScenarioError> {
     check(path, value, range).map_err(|e| match e {
-        ParamError::NotFinite { value, range, .. } => {
-            field(path, format!("{value} is not a finite number (valid: {range})"))
-        }
+        ParamError::NotFinite { value, range, .. } => field(
+            path,
+            format!("{value} is not a finite number (valid: {range})"),
+        ),
         ParamError::OutOfRange { value, range, .. } => {
             field(path, format!("{value} is out of range (valid: {range})"))
         }
@@ -358,9 +359,9 @@ impl Scenario {
             return Err(ScenarioError::Empty);
         }
         let sc: Scenario = toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map_or(0, |s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            let line = e.span().map_or(0, |s| {
+                text[..s.start.min(text.len())].matches('\n').count() + 1
+            });
             ScenarioError::Syntax {
                 line,
                 message: e.message().replace('\n', " "),
@@ -374,9 +375,9 @@ impl Scenario {
     /// and the shape are checked, the values are not checked again.
     pub fn from_resolved_toml(text: &str) -> Result<Scenario, ScenarioError> {
         toml::from_str(text).map_err(|e| ScenarioError::Syntax {
-            line: e
-                .span()
-                .map_or(0, |s| text[..s.start.min(text.len())].matches('\n').count() + 1),
+            line: e.span().map_or(0, |s| {
+                text[..s.start.min(text.len())].matches('\n').count() + 1
+            }),
             message: e.message().replace('\n', " "),
         })
     }
@@ -397,13 +398,14 @@ impl Scenario {
         {
             return Err(field(
                 "name",
-                format!(
-                    "'{}': 1 to 64 letters, digits, '-' or '_'",
-                    self.name
-                ),
+                format!("'{}': 1 to 64 letters, digits, '-' or '_'", self.name),
             ));
         }
-        num("duration_s", self.duration_s, Range::above(0.0, DURATION_MAX_S))?;
+        num(
+            "duration_s",
+            self.duration_s,
+            Range::above(0.0, DURATION_MAX_S),
+        )?;
         let alt = Range::within(0.0, lim.altitude_max_m);
         let spd = Range::within(0.0, lim.airspeed_max_kmh);
         num("flight.altitude_m", self.flight.altitude_m, alt)?;
@@ -413,10 +415,16 @@ impl Scenario {
             let at = |f: &str| format!("flight.profile[{i}].{f}");
             num(&at("t_s"), p.t_s, Range::within(0.0, self.duration_s))?;
             if i == 0 && p.t_s != 0.0 {
-                return Err(field(at("t_s"), "the first profile point must be at t_s = 0"));
+                return Err(field(
+                    at("t_s"),
+                    "the first profile point must be at t_s = 0",
+                ));
             }
             if p.t_s <= prev_t {
-                return Err(field(at("t_s"), "profile points must be in increasing time"));
+                return Err(field(
+                    at("t_s"),
+                    "profile points must be in increasing time",
+                ));
             }
             prev_t = p.t_s;
             num(&at("altitude_m"), p.altitude_m, alt)?;
@@ -448,7 +456,11 @@ impl Scenario {
                     target_deg,
                     ..
                 } => {
-                    num(&at("duration_s"), *duration_s, Range::above(0.0, DURATION_MAX_S))?;
+                    num(
+                        &at("duration_s"),
+                        *duration_s,
+                        Range::above(0.0, DURATION_MAX_S),
+                    )?;
                     num(&at("target_deg"), *target_deg, travel)?;
                     prev_end = s.t_s() + duration_s;
                 }
@@ -459,8 +471,16 @@ impl Scenario {
                     frequency_hz,
                     ..
                 } => {
-                    num(&at("duration_s"), *duration_s, Range::above(0.0, DURATION_MAX_S))?;
-                    num(&at("frequency_hz"), *frequency_hz, Range::above(0.0, 1000.0))?;
+                    num(
+                        &at("duration_s"),
+                        *duration_s,
+                        Range::above(0.0, DURATION_MAX_S),
+                    )?;
+                    num(
+                        &at("frequency_hz"),
+                        *frequency_hz,
+                        Range::above(0.0, 1000.0),
+                    )?;
                     oscillation(&at, *centre_deg, *amplitude_deg, lim)?;
                     prev_end = s.t_s() + duration_s;
                 }
@@ -472,7 +492,11 @@ impl Scenario {
                     f1_hz,
                     ..
                 } => {
-                    num(&at("duration_s"), *duration_s, Range::above(0.0, DURATION_MAX_S))?;
+                    num(
+                        &at("duration_s"),
+                        *duration_s,
+                        Range::above(0.0, DURATION_MAX_S),
+                    )?;
                     num(&at("f0_hz"), *f0_hz, Range::above(0.0, 1000.0))?;
                     num(&at("f1_hz"), *f1_hz, Range::above(0.0, 1000.0))?;
                     oscillation(&at, *centre_deg, *amplitude_deg, lim)?;
@@ -500,12 +524,36 @@ impl Scenario {
         }
         let e = &self.expect;
         let opt = |p: &str, v: Option<f64>, r: Range| v.map_or(Ok(()), |v| num(p, v, r));
-        opt("expect.steady_state_error_max_deg", e.steady_state_error_max_deg, Range::above(0.0, 90.0))?;
-        opt("expect.settling_time_max_s", e.settling_time_max_s, Range::above(0.0, DURATION_MAX_S))?;
-        opt("expect.overshoot_max_pct", e.overshoot_max_pct, Range::within(0.0, 1000.0))?;
-        opt("expect.hold_error_max_deg", e.hold_error_max_deg, Range::above(0.0, 90.0))?;
-        opt("expect.tracking_rms_max_deg", e.tracking_rms_max_deg, Range::above(0.0, 90.0))?;
-        opt("expect.tolerated_error_max_deg", e.tolerated_error_max_deg, Range::above(0.0, 90.0))?;
+        opt(
+            "expect.steady_state_error_max_deg",
+            e.steady_state_error_max_deg,
+            Range::above(0.0, 90.0),
+        )?;
+        opt(
+            "expect.settling_time_max_s",
+            e.settling_time_max_s,
+            Range::above(0.0, DURATION_MAX_S),
+        )?;
+        opt(
+            "expect.overshoot_max_pct",
+            e.overshoot_max_pct,
+            Range::within(0.0, 1000.0),
+        )?;
+        opt(
+            "expect.hold_error_max_deg",
+            e.hold_error_max_deg,
+            Range::above(0.0, 90.0),
+        )?;
+        opt(
+            "expect.tracking_rms_max_deg",
+            e.tracking_rms_max_deg,
+            Range::above(0.0, 90.0),
+        )?;
+        opt(
+            "expect.tolerated_error_max_deg",
+            e.tolerated_error_max_deg,
+            Range::above(0.0, 90.0),
+        )?;
         if let Some(l) = &e.trip_layer {
             if !LAYERS.contains(&l.as_str()) {
                 return Err(field(
@@ -569,7 +617,8 @@ impl Scenario {
                         centre_deg
                     } else {
                         centre_deg
-                            + amplitude_deg * libm::sin(2.0 * std::f64::consts::PI * frequency_hz * dt)
+                            + amplitude_deg
+                                * libm::sin(2.0 * std::f64::consts::PI * frequency_hz * dt)
                     }
                 }
                 Segment::Chirp {

@@ -131,7 +131,10 @@ mod tests {
     #[test]
     fn column_positions_are_the_plants() {
         assert_eq!(PLANT_COLUMNS[LATE_COL - PLANT_OFFSET], "late_command");
-        assert_eq!(PLANT_COLUMNS[APPLIED_COL - PLANT_OFFSET], "command_tick_applied");
+        assert_eq!(
+            PLANT_COLUMNS[APPLIED_COL - PLANT_OFFSET],
+            "command_tick_applied"
+        );
     }
 
     fn plant_rec(k: u64, late: bool) -> Vec<f64> {
@@ -158,7 +161,11 @@ mod tests {
         m.push_control(&control_rec(0));
         m.push_control(&control_rec(1));
         m.emit(false, |r| rows.push(r.to_vec()));
-        assert_eq!(rows.len(), 2, "rows 0 and 1 complete; 2 waits for the controller");
+        assert_eq!(
+            rows.len(),
+            2,
+            "rows 0 and 1 complete; 2 waits for the controller"
+        );
         m.push_control(&control_rec(3)); // 2 skipped
         m.emit(false, |r| rows.push(r.to_vec()));
         assert_eq!(rows.len(), 4);
@@ -167,7 +174,10 @@ mod tests {
         m.emit(true, |r| rows.push(r.to_vec()));
         assert_eq!(rows.len(), 5);
         let c = m.counts();
-        assert_eq!((c.rows, c.controller_skips, c.late_commands, c.misordered), (5, 2, 1, 0));
+        assert_eq!(
+            (c.rows, c.controller_skips, c.late_commands, c.misordered),
+            (5, 2, 1, 0)
+        );
         assert_eq!(m.skipped_ticks, vec![2, 4]);
         assert_eq!(m.applied_exceptions, vec![(3, 1)]);
         assert_eq!(rows[4][1], 4.0);

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use control_proc::side::CONTROL_COLUMNS;
+use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{InterlockV1, ProcessState, StatusV1, SupervisorCommand};
@@ -84,7 +84,9 @@ pub fn run(args: &RunArgs) -> CliResult {
         }
     };
     if args.decimate == 0 {
-        return Err(CliError::invalid("--decimate 0: out of range (valid 1 to 1000000)"));
+        return Err(CliError::invalid(
+            "--decimate 0: out of range (valid 1 to 1000000)",
+        ));
     }
     if !(1..=98).contains(&args.priority) {
         return Err(CliError::invalid(format!(
@@ -142,15 +144,34 @@ pub fn run(args: &RunArgs) -> CliResult {
         RunMode::Realtime => {
             let cpu = Some(args.cpu.unwrap_or(last_cpu));
             (
-                Placement { cpu, priority: Some(args.priority) },
-                Placement { cpu, priority: Some(args.priority + 1) },
+                Placement {
+                    cpu,
+                    priority: Some(args.priority),
+                },
+                Placement {
+                    cpu,
+                    priority: Some(args.priority + 1),
+                },
             )
         }
         // Lockstep: normal priority, each process on its own CPU where there are two.
         RunMode::Lockstep => {
             let first = cpus.first().copied();
-            let (a, b) = if cpus.len() >= 2 { (Some(last_cpu), first) } else { (None, None) };
-            (Placement { cpu: a, priority: None }, Placement { cpu: b, priority: None })
+            let (a, b) = if cpus.len() >= 2 {
+                (Some(last_cpu), first)
+            } else {
+                (None, None)
+            };
+            (
+                Placement {
+                    cpu: a,
+                    priority: None,
+                },
+                Placement {
+                    cpu: b,
+                    priority: None,
+                },
+            )
         }
     };
     let plant_ring_path = ring_path(run_id.as_str(), "plant");
@@ -158,8 +179,9 @@ pub fn run(args: &RunArgs) -> CliResult {
     let capacity = RING_SECONDS * 1_000_000_000 / timing.period_ns;
     let mut plant_ring = RingReader::create(&plant_ring_path, 1 + PLANT_COLUMNS.len(), capacity)
         .map_err(|e| CliError::infra(e.to_string()))?;
-    let mut control_ring = RingReader::create(&control_ring_path, 1 + CONTROL_COLUMNS.len(), capacity)
-        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut control_ring =
+        RingReader::create(&control_ring_path, 1 + CONTROL_COLUMNS.len(), capacity)
+            .map_err(|e| CliError::infra(e.to_string()))?;
     let cfg = RunConfig {
         run_id: run_id.as_str().to_string(),
         mode,
@@ -195,7 +217,8 @@ pub fn run(args: &RunArgs) -> CliResult {
     let config_file = write("run.toml", &cfg.to_toml())?;
 
     let _ = rt_core::process::install_stop_signals();
-    let node = RunNode::open(&run_id, Role::Supervisor).map_err(|e| CliError::infra(e.to_string()))?;
+    let node =
+        RunNode::open(&run_id, Role::Supervisor).map_err(|e| CliError::infra(e.to_string()))?;
     let mut interlock = node
         .publisher::<InterlockV1>(Channel::Interlock)
         .map_err(|e| CliError::infra(e.to_string()))?;
@@ -233,12 +256,16 @@ pub fn run(args: &RunArgs) -> CliResult {
     loop {
         let p = status_plant.latest().ok().flatten();
         let c = status_control.latest().ok().flatten();
-        let ready = |s: Option<StatusV1>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
+        let ready =
+            |s: Option<StatusV1>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
         if ready(p) && ready(c) {
             break;
         }
         if let Some(msg) = children.exited_early() {
-            return Err(CliError::infra(format!("{msg} before it was ready (see {}/*.log)", dir.display())));
+            return Err(CliError::infra(format!(
+                "{msg} before it was ready (see {}/*.log)",
+                dir.display()
+            )));
         }
         if rt_core::process::stop_requested() || t0.elapsed() > READY_TIMEOUT {
             children.stop();
@@ -255,7 +282,11 @@ pub fn run(args: &RunArgs) -> CliResult {
     let files = TraceFiles::in_dir(&dir, true);
     let topts = TraceOptions {
         decimate: args.decimate,
-        memory_decimate: if timing.ticks <= 600_000 { 1 } else { args.decimate },
+        memory_decimate: if timing.ticks <= 600_000 {
+            1
+        } else {
+            args.decimate
+        },
         expected_rows: timing.ticks,
         ..TraceOptions::default()
     };
@@ -364,14 +395,21 @@ pub fn run(args: &RunArgs) -> CliResult {
         ));
     }
     if interrupted {
-        report.failures.push("interrupted (SIGINT/SIGTERM): the run stopped early".into());
+        report
+            .failures
+            .push("interrupted (SIGINT/SIGTERM): the run stopped early".into());
     }
     if !report.failures.is_empty() {
         report.result = "fail";
     }
     write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
     if !exit.ok && !interrupted {
-        eprintln!("eha: a process failed: {}; {} (see {}/*.log)", exit.plant, exit.control, dir.display());
+        eprintln!(
+            "eha: a process failed: {}; {} (see {}/*.log)",
+            exit.plant,
+            exit.control,
+            dir.display()
+        );
     }
     finish(&dir, &report, args.json)
 }
@@ -396,13 +434,25 @@ fn status_json(s: &StatusV1, exit: &str) -> serde_json::Value {
 
 /// The scenario and parameter files must read back exactly as the supervisor holds them: the processes
 /// build from them.
-fn check_round_trip(s: &Scenario, plant: &EhaParams, ctrl: &EhaParams, dir: &Path) -> Result<(), CliError> {
-    let read = |n: &str| std::fs::read_to_string(dir.join(n)).map_err(|e| CliError::infra(format!("{n}: {e}")));
-    let s2 = Scenario::from_resolved_toml(&read("scenario.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
-    let p2 = EhaParams::from_toml(&read("params.plant.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
-    let c2 = EhaParams::from_toml(&read("params.controller.toml")?).map_err(|e| CliError::infra(e.to_string()))?;
+fn check_round_trip(
+    s: &Scenario,
+    plant: &EhaParams,
+    ctrl: &EhaParams,
+    dir: &Path,
+) -> Result<(), CliError> {
+    let read = |n: &str| {
+        std::fs::read_to_string(dir.join(n)).map_err(|e| CliError::infra(format!("{n}: {e}")))
+    };
+    let s2 = Scenario::from_resolved_toml(&read("scenario.toml")?)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let p2 = EhaParams::from_toml(&read("params.plant.toml")?)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let c2 = EhaParams::from_toml(&read("params.controller.toml")?)
+        .map_err(|e| CliError::infra(e.to_string()))?;
     if &s2 != s || &p2 != plant || &c2 != ctrl {
-        return Err(CliError::infra("the resolved scenario or parameters do not read back exactly"));
+        return Err(CliError::infra(
+            "the resolved scenario or parameters do not read back exactly",
+        ));
     }
     Ok(())
 }
@@ -419,7 +469,9 @@ pub fn find_binaries(bin_dir: Option<&Path>) -> Result<Binaries, CliError> {
         None => std::env::current_exe()
             .ok()
             .and_then(|p| p.parent().map(Path::to_path_buf))
-            .ok_or_else(|| CliError::infra("cannot tell where this executable is; give --bin-dir"))?,
+            .ok_or_else(|| {
+                CliError::infra("cannot tell where this executable is; give --bin-dir")
+            })?,
     };
     let find = |name: &str| {
         let p = dir.join(name);
@@ -551,7 +603,11 @@ impl Children {
         };
         let (a, plant) = d(self.plant_status, "eha-plant");
         let (b, control) = d(self.control_status, "eha-control");
-        ExitSummary { ok: a && b, plant, control }
+        ExitSummary {
+            ok: a && b,
+            plant,
+            control,
+        }
     }
 }
 

@@ -41,7 +41,10 @@ pub struct Difference {
 fn read(dir: &Path, name: &str) -> Result<String, CliError> {
     let p = dir.join(name);
     std::fs::read_to_string(&p).map_err(|e| {
-        CliError::invalid(format!("{}: cannot read ({e}); is this a run directory of `eha run`?", p.display()))
+        CliError::invalid(format!(
+            "{}: cannot read ({e}); is this a run directory of `eha run`?",
+            p.display()
+        ))
     })
 }
 
@@ -68,7 +71,10 @@ pub fn run(args: &ReplayArgs) -> CliResult {
 
     let mut plant = PlantSide::new(&plant_p, &scenario, cfg.period_ns)
         .map_err(|e| bad("scenario.toml", e.to_string()))?;
-    let t = cfg.trim.values().ok_or_else(|| bad("run.toml", "malformed trim".into()))?;
+    let t = cfg
+        .trim
+        .values()
+        .ok_or_else(|| bad("run.toml", "malformed trim".into()))?;
     let op = OperatingPoint {
         x_jack_m: t[0],
         elevator_angle_rad: t[1],
@@ -77,8 +83,14 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         p1_pa: t[4],
         p2_pa: t[5],
     };
-    let mut ctrl = ControlSide::new(&ctrl_p, &scenario, cfg.period_ns, cfg.outer_loop_divider, &op)
-        .map_err(|e| bad("params.controller.toml", e.to_string()))?;
+    let mut ctrl = ControlSide::new(
+        &ctrl_p,
+        &scenario,
+        cfg.period_ns,
+        cfg.outer_loop_divider,
+        &op,
+    )
+    .map_err(|e| bad("params.controller.toml", e.to_string()))?;
 
     let schema = trace_schema()?;
     let names: Vec<String> = schema.names().map(str::to_string).collect();
@@ -111,7 +123,9 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         if first_diff.is_none() {
             if let Some(r) = recorded.as_mut() {
                 if r.read_row(&mut run_row).unwrap_or(false) {
-                    if let Some(j) = (0..ROW_LEN).find(|&j| row[j].to_bits() != run_row[j].to_bits()) {
+                    if let Some(j) =
+                        (0..ROW_LEN).find(|&j| row[j].to_bits() != run_row[j].to_bits())
+                    {
                         first_diff = Some(Difference {
                             tick: k,
                             signal: names[j].clone(),

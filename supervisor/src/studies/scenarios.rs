@@ -38,7 +38,10 @@ pub const BUILTINS: &[(&str, &str)] = &[
         include_str!("../../scenarios/rate-limit.toml"),
     ),
     ("chirp", include_str!("../../scenarios/chirp.toml")),
-    ("fault-pump-leakage", include_str!("../../scenarios/fault-pump-leakage.toml")),
+    (
+        "fault-pump-leakage",
+        include_str!("../../scenarios/fault-pump-leakage.toml"),
+    ),
 ];
 
 /// The scenario run when none is given.

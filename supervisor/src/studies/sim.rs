@@ -162,7 +162,8 @@ impl InProcess {
             self.prev.as_ref(),
             &mut row[PLANT_OFFSET..CONTROL_OFFSET],
         );
-        self.ctrl.record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
+        self.ctrl
+            .record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
         self.prev = Some(command_from_payload(&commands_payload(&u, 0, 0)));
         self.k += 1;
     }

@@ -32,11 +32,18 @@ fn paper_case_meets_its_tolerances() {
     let mut l = load(Some("paper-case")).unwrap();
     let r = run(&mut l);
     assert!(r.trip.is_none(), "no interlock: {:?}", r.trip);
-    let e = evaluate(&r.trace.data, &l.scenario, &l.plant, &InterlockReport::default()).unwrap();
+    let e = evaluate(
+        &r.trace.data,
+        &l.scenario,
+        &l.plant,
+        &InterlockReport::default(),
+    )
+    .unwrap();
     assert!(e.failures.is_empty(), "{:?}", e.failures);
     let steps: Vec<_> = e.setpoints.iter().filter(|s| s.kind == "step").collect();
     assert_eq!(steps.len(), 2);
-    let k = 1.0 / (1.0 / l.plant.jack.anchorage_stiffness_n_m + 1.0 / l.plant.linkage.stiffness_n_m);
+    let k =
+        1.0 / (1.0 / l.plant.jack.anchorage_stiffness_n_m + 1.0 / l.plant.linkage.stiffness_n_m);
     assert!((k - 1.2e8).abs() < 1.0, "series stiffness {k}");
     let r_arm = l.plant.linkage.lever_arm_m;
     for (s, target) in steps.iter().zip([13.5, 8.0]) {
@@ -65,7 +72,13 @@ fn paper_case_meets_its_tolerances() {
 fn sea_level_800_kmh_holds_within_005_deg() {
     let mut l = load(Some("corner-0km-800kmh")).unwrap();
     let r = run(&mut l);
-    let e = evaluate(&r.trace.data, &l.scenario, &l.plant, &InterlockReport::default()).unwrap();
+    let e = evaluate(
+        &r.trace.data,
+        &l.scenario,
+        &l.plant,
+        &InterlockReport::default(),
+    )
+    .unwrap();
     let hold = e.setpoints.iter().find(|s| s.kind == "step").unwrap();
     assert!(hold.hold_error_max_deg.unwrap() <= 0.05, "{hold:?}");
     assert!(e.failures.is_empty(), "{:?}", e.failures);
@@ -85,14 +98,20 @@ fn large_step_is_rate_limited_near_50_deg_s_without_wind_up() {
         .map(|(_, r)| *r)
         .fold(0.0f64, f64::max);
     // PARAMETERS.md: 10000 rpm no load = about 50 deg/s; under the paper's load a little less.
-    assert!((40.0..=56.0).contains(&peak), "peak surface rate {peak} deg/s");
+    assert!(
+        (40.0..=56.0).contains(&peak),
+        "peak surface rate {peak} deg/s"
+    );
     // The slew lasts: over 0.1 s above 90 % of the peak (saturated, not a spike).
     let dt = t[1] - t[0];
     let long = rate.iter().filter(|r| **r > 0.9 * peak).count() as f64 * dt;
     assert!(long > 0.1, "rate-limited for {long} s");
     let e = evaluate(d, &l.scenario, &l.plant, &InterlockReport::default()).unwrap();
     let step = e.setpoints.iter().find(|s| s.kind == "step").unwrap();
-    assert!(step.step.overshoot_pct.unwrap() < 5.0, "no wind-up: {step:?}");
+    assert!(
+        step.step.overshoot_pct.unwrap() < 5.0,
+        "no wind-up: {step:?}"
+    );
 }
 
 #[test]
@@ -104,7 +123,11 @@ fn current_loop_matches_its_discrete_model_sample_by_sample() {
     let iref = d.column("isq_ref_a").unwrap();
     let isq = d.column("isq_a").unwrap();
     let nominal = *r_ctrl_nominal(&l);
-    let gains = control_proc::gains::design(&nominal, &control_proc::side::config_for(&nominal, &l.controller, &l.scenario).targets).unwrap();
+    let gains = control_proc::gains::design(
+        &nominal,
+        &control_proc::side::config_for(&nominal, &l.controller, &l.scenario).targets,
+    )
+    .unwrap();
     // From the step at 0.2 s (tick 2000) over 60 ticks (6 ms): isq_ref climbs in 1 kHz stairs.
     let k0 = 1995;
     let mut model = CurrentLoopModel::new_q(&nominal, &gains.current, isq[k0]);
@@ -112,14 +135,20 @@ fn current_loop_matches_its_discrete_model_sample_by_sample() {
         .iter()
         .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
     let step = hi - lo;
-    assert!(step > 20.0, "the window holds a real current step ({step} A)");
+    assert!(
+        step > 20.0,
+        "the window holds a real current step ({step} A)"
+    );
     let mut worst = 0.0f64;
     for k in k0..k0 + 60 {
         let predicted = model.step(iref[k]);
         worst = worst.max((predicted - isq[k]).abs());
     }
     eprintln!("current loop: worst deviation {worst:.3} A over a {step:.1} A step");
-    assert!(worst <= 0.05 * step, "worst deviation {worst} A over a {step} A step");
+    assert!(
+        worst <= 0.05 * step,
+        "worst deviation {worst} A over a {step} A step"
+    );
 }
 
 fn r_ctrl_nominal(l: &Loaded) -> Box<control_proc::NominalModel> {
@@ -134,7 +163,10 @@ fn r_ctrl_nominal(l: &Loaded) -> Box<control_proc::NominalModel> {
 fn trace_hash_is_deterministic_and_sensitive() {
     let mut a = load(Some("paper-case")).unwrap();
     let mut b = load(Some("paper-case")).unwrap();
-    let ha = run_in_process(&mut a, &opts(10)).unwrap().trace.trace_sha256;
+    let ha = run_in_process(&mut a, &opts(10))
+        .unwrap()
+        .trace
+        .trace_sha256;
     let hb = run_in_process(&mut b, &opts(1)).unwrap().trace.trace_sha256;
     assert_eq!(ha, hb, "same scenario twice, other decimation: same hash");
     let text = super::scenarios::BUILTINS[0].1.replace(
@@ -142,6 +174,9 @@ fn trace_hash_is_deterministic_and_sensitive() {
         "[params.plant.pump]\ninternal_leakage_m3_s_pa = 1.1e-12\n\n[expect]",
     );
     let mut c = from_bytes(text.as_bytes(), "changed").unwrap();
-    let hc = run_in_process(&mut c, &opts(10)).unwrap().trace.trace_sha256;
+    let hc = run_in_process(&mut c, &opts(10))
+        .unwrap()
+        .trace
+        .trace_sha256;
     assert_ne!(ha, hc, "a changed parameter changes the hash");
 }
