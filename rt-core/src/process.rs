@@ -37,9 +37,11 @@ pub fn load_config(program: &str) -> Result<RunConfig, String> {
     while let Some(a) = args.next() {
         match a.as_str() {
             "--config" => path = args.next(),
-            "--help" | "-h" => return Err(format!(
+            "--help" | "-h" => {
+                return Err(format!(
                 "usage: {program} --config RUN.toml (started by `eha run`, which writes the file)"
-            )),
+            ))
+            }
             other => {
                 return Err(format!(
                     "unknown argument '{other}' (usage: {program} --config RUN.toml)"
