@@ -60,20 +60,46 @@ pub fn read_file(path: &str) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))
 }
 
-/// At exit, outside the loop: the loop's wake-up latency and execution time as HdrHistogram percentile
-/// files (`<dir>/<who>.wake.percentiles.txt`, `<who>.exec.percentiles.txt`), for the supervisor's report.
+/// At exit, outside the loop: the loop's histograms (wake-up latency, execution time, sample age, round
+/// trip, ...), each as an HdrHistogram percentile file `<dir>/<who>.<name>.percentiles.txt` and one interval
+/// of `<dir>/<who>.hlog` (tagged by name), all of them as columns of a cyclictest-format
+/// `<dir>/<who>.histogram.txt`, and their summaries in `<dir>/<who>.histograms.json` for the report.
 pub fn write_loop_histograms(
     dir: &str,
     who: &str,
-    wake: &latency::LatencyHist,
-    exec: &latency::LatencyHist,
+    start: std::time::SystemTime,
+    length: std::time::Duration,
+    hists: &[(&str, &latency::LatencyHist)],
 ) -> Result<(), String> {
-    for (what, h) in [("wake", wake), ("exec", exec)] {
-        let path = std::path::Path::new(dir).join(format!("{who}.{what}.percentiles.txt"));
+    use latency::export::{cyclictest, interval_log::IntervalLogWriter, percentiles};
+    let dir = std::path::Path::new(dir);
+    let err = |p: &std::path::Path, e: std::io::Error| format!("{}: {e}", p.display());
+    let mut summaries = Vec::new();
+    let log_path = dir.join(format!("{who}.hlog"));
+    let log_file = std::fs::File::create(&log_path).map_err(|e| err(&log_path, e))?;
+    let mut log = IntervalLogWriter::new(std::io::BufWriter::new(log_file), start)
+        .map_err(|e| err(&log_path, e))?;
+    for (name, h) in hists {
+        let path = dir.join(format!("{who}.{name}.percentiles.txt"));
         let mut buf = Vec::new();
-        latency::export::percentiles::write_percentiles(h, &mut buf)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        std::fs::write(&path, buf).map_err(|e| format!("{}: {e}", path.display()))?;
+        percentiles::write_percentiles(h, &mut buf).map_err(|e| err(&path, e))?;
+        std::fs::write(&path, buf).map_err(|e| err(&path, e))?;
+        log.write_interval(name, std::time::Duration::ZERO, length, h)
+            .map_err(|e| err(&log_path, e))?;
+        let s = h.summary();
+        summaries.push(format!(
+            "\"{name}\":{{\"count\":{},\"missed\":{},\"clamped\":{},\"min_ns\":{},\"p50_ns\":{},\"p90_ns\":{},\"p99_ns\":{},\"p999_ns\":{},\"p9999_ns\":{},\"max_ns\":{},\"mean_ns\":{}}}",
+            s.count, s.missed, s.clamped, s.min_ns, s.p50_ns, s.p90_ns, s.p99_ns, s.p999_ns, s.p9999_ns, s.max_ns,
+            if s.mean_ns.is_finite() { s.mean_ns } else { 0.0 }
+        ));
     }
-    Ok(())
+    log.flush().map_err(|e| err(&log_path, e))?;
+    let hist_path = dir.join(format!("{who}.histogram.txt"));
+    let cols: Vec<&latency::LatencyHist> = hists.iter().map(|(_, h)| *h).collect();
+    let mut buf = Vec::new();
+    cyclictest::write_cyclictest_hist(&cols, 10_000, &mut buf).map_err(|e| err(&hist_path, e))?;
+    std::fs::write(&hist_path, buf).map_err(|e| err(&hist_path, e))?;
+    let json_path = dir.join(format!("{who}.histograms.json"));
+    std::fs::write(&json_path, format!("{{{}}}", summaries.join(",")))
+        .map_err(|e| err(&json_path, e))
 }

@@ -287,3 +287,59 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
         .iter()
         .any(|f| f.as_str().unwrap().contains("interrupted")));
 }
+
+#[test]
+fn a_hung_controller_stops_the_run_and_is_named() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-hung").unwrap();
+    let dir = base.path().join("run");
+    let mut g = ChildGuard::spawn(
+        eha()
+            .args(["run", "chirp", "--out"])
+            .arg(&dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    while !dir.join("pids.json").is_file() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let pids: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
+    let control = pids["control"].as_i64().unwrap();
+    // SAFETY: SIGSTOP to the run's controller, by pid (the supervisor will SIGKILL it).
+    unsafe {
+        libc::kill(control as libc::pid_t, libc::SIGSTOP);
+    }
+    let status = g
+        .wait_timeout(Duration::from_secs(60))
+        .unwrap()
+        .expect("the supervisor ends the run");
+    assert_eq!(status.code(), Some(1));
+    let r = report(&dir);
+    let failures: Vec<&str> = r["failures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|f| f.as_str())
+        .collect();
+    assert!(
+        failures
+            .iter()
+            .any(|f| f.contains("control process's heartbeat stopped")),
+        "{failures:?}"
+    );
+    for who in ["plant", "control"] {
+        let pid = pids[who].as_i64().unwrap();
+        let t0 = Instant::now();
+        while pid_alive(pid) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "{who} ({pid}) ended"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}

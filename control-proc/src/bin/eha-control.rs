@@ -11,6 +11,7 @@ use control_proc::side::{
     commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS,
 };
 use control_proc::OperatingPoint;
+use latency::LatencyHist;
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
@@ -28,6 +29,8 @@ use rt_core::process;
 use rt_core::shm_ring::RingWriter;
 
 const STATUS_EVERY_TICKS: u64 = 10;
+/// Histograms resolve up to 10 s; longer values are clamped and counted.
+const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 const LOCKSTEP_SPIN_NS: u64 = 50_000;
 const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
 /// Real time: a late sample is polled in sleeps of this length (never a spin at SCHED_FIFO).
@@ -284,6 +287,10 @@ fn run_realtime(
     let mut wake_max = 0u64;
     let mut answered = 0u64;
     let mut skipped_before = false;
+    // Preallocated: recording allocates nothing.
+    let mut age = LatencyHist::new(HIST_HIGHEST_NS);
+    let start_wall = std::time::SystemTime::now();
+    let start_mono = MonotonicClock.now_ns();
     while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
@@ -308,6 +315,8 @@ fn run_realtime(
                 skipped_before = true;
             }
             exec.skip_to(y.tick + 1);
+            // How old the sample is when used.
+            age.record(MonotonicClock.now_ns().saturating_sub(y.publish_ns));
             let flags = if skipped_before || tick.skipped_before > 0 {
                 command_flags::SKIPPED_BEFORE
             } else {
@@ -342,11 +351,18 @@ fn run_realtime(
     s.stall_ns_total = c.stall_ns_total;
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
+    let length =
+        std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
     rt_core::process::write_loop_histograms(
         &cfg.run_dir,
         "control",
-        exec.wake_hist(),
-        exec.exec_hist(),
+        start_wall,
+        length,
+        &[
+            ("wake", exec.wake_hist()),
+            ("exec", exec.exec_hist()),
+            ("sample_age", &age),
+        ],
     )
 }
 

@@ -5,6 +5,7 @@
 //! command), integrate [t_k, t_{k+1}), write the record. Real time paces it with the executor (re-anchor on
 //! a host stall by default); lockstep waits for each command with a bounded timeout.
 
+use latency::LatencyHist;
 use plant_proc::side::{command_from_payload, sensors_payload, PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
@@ -20,6 +21,8 @@ use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPol
 use rt_core::process;
 use rt_core::shm_ring::RingWriter;
 
+/// Histograms resolve up to 10 s; longer values are clamped and counted.
+const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// Status every 10th tick: 1 kHz at 10 kHz.
 const STATUS_EVERY_TICKS: u64 = 10;
 /// Lockstep: spin this long for the peer's command before sleeping (normal priority, own CPU).
@@ -280,6 +283,12 @@ fn run_realtime(
     let mut row = [0.0; ROW_LEN];
     let mut newest: Option<CommandsV1> = None;
     let mut wake_max = 0u64;
+    // Preallocated: recording allocates nothing.
+    let mut age = LatencyHist::new(HIST_HIGHEST_NS);
+    let mut round_trip = LatencyHist::new(HIST_HIGHEST_NS);
+    let mut prev_release = 0u64;
+    let start_wall = std::time::SystemTime::now();
+    let start_mono = MonotonicClock.now_ns();
     while let Some(tick) = exec.next_tick() {
         wake_max = wake_max.max(tick.wake_latency_ns);
         let k = tick.index;
@@ -299,8 +308,15 @@ fn run_realtime(
                     newest = Some(c);
                 }
             }
+            if let Some(c) = lookup.found {
+                // u_{k-1} applied now: how old it is, and sensor -> command -> applied.
+                let now = MonotonicClock.now_ns();
+                age.record(now.saturating_sub(c.publish_ns));
+                round_trip.record(now.saturating_sub(prev_release));
+            }
         }
         plant_tick(side, ports, k, newest.as_ref(), &mut row)?;
+        prev_release = release;
         if k % STATUS_EVERY_TICKS == 0 {
             let c = exec.counters();
             let s = &mut ports.status_msg;
@@ -321,10 +337,18 @@ fn run_realtime(
     s.stall_ns_total = c.stall_ns_total;
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
+    let length =
+        std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
     rt_core::process::write_loop_histograms(
         &cfg.run_dir,
         "plant",
-        exec.wake_hist(),
-        exec.exec_hist(),
+        start_wall,
+        length,
+        &[
+            ("wake", exec.wake_hist()),
+            ("exec", exec.exec_hist()),
+            ("command_age", &age),
+            ("round_trip", &round_trip),
+        ],
     )
 }

@@ -14,7 +14,9 @@ use control_proc::side::CONTROL_COLUMNS;
 use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
-use rt_core::contract::payloads::{InterlockV1, ProcessState, StatusV1, SupervisorCommand};
+use rt_core::contract::payloads::{
+    InterlockV1, ProcessState, StatusV1, SupervisorCommand, TelemetryV1,
+};
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
 use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
@@ -40,6 +42,33 @@ const READY_TIMEOUT: Duration = Duration::from_secs(20);
 const START_LEAD_NS: u64 = 50_000_000;
 /// The supervisor's loop period (drain, watch, heartbeat).
 const SUPERVISOR_PERIOD: Duration = Duration::from_millis(1);
+
+/// A child whose status heartbeat does not move for this long is taken as hung (SIGSTOP, a deadlock, a
+/// starved CPU) and the run is stopped. Statuses come at 1 kHz: this is 2000 missed heartbeats. (The
+/// interlock's own, tighter deadlines are the watchdog layers' business.)
+const HEARTBEAT_DEADLINE: Duration = Duration::from_secs(2);
+
+/// Version of the telemetry names table (`telemetry_names.json`: the trace's first columns, in order).
+const TELEMETRY_NAMES_VERSION: u32 = 1;
+
+/// The supervisor's view of one child's heartbeat.
+struct Watch {
+    who: &'static str,
+    heartbeat: u64,
+    seen: Instant,
+    finished: bool,
+}
+
+impl Watch {
+    fn new(who: &'static str, now: Instant) -> Watch {
+        Watch {
+            who,
+            heartbeat: 0,
+            seen: now,
+            finished: false,
+        }
+    }
+}
 
 /// Arguments of `eha run`.
 #[derive(Debug, clap::Args)]
@@ -228,6 +257,25 @@ pub fn run(args: &RunArgs) -> CliResult {
     let mut status_control = node
         .subscriber::<StatusV1>(Channel::StatusControl)
         .map_err(|e| CliError::infra(e.to_string()))?;
+    // The relay for monitors (DESIGN.md section 3): whatever comes and goes attaches here, never to the
+    // real-time processes' publishers.
+    let mut telemetry = node
+        .publisher::<TelemetryV1>(Channel::Telemetry)
+        .map_err(|e| CliError::infra(e.to_string()))?;
+    let mut telemetry_msg = TelemetryV1 {
+        names_version: TELEMETRY_NAMES_VERSION,
+        ..TelemetryV1::default()
+    };
+    let names: Vec<String> = trace_schema()?
+        .names()
+        .take(telemetry_msg.values.len())
+        .map(str::to_string)
+        .collect();
+    write(
+        "telemetry_names.json",
+        &serde_json::json!({"names_version": TELEMETRY_NAMES_VERSION, "names": names}).to_string(),
+    )?;
+    let relay_every = (1_000_000 / timing.period_ns).max(1);
     let mut word = InterlockV1 {
         command: SupervisorCommand::Wait.as_u32(),
         ..InterlockV1::default()
@@ -297,6 +345,8 @@ pub fn run(args: &RunArgs) -> CliResult {
     word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
     publish(&mut word, &mut interlock);
     let wall0 = Instant::now();
+    let mut watch = [Watch::new("plant", wall0), Watch::new("control", wall0)];
+    let mut hung: Option<String> = None;
     let mut interrupted = false;
     let mut push_err: Option<CliError> = None;
     loop {
@@ -308,11 +358,42 @@ pub fn run(args: &RunArgs) -> CliResult {
                     push_err = Some(e);
                 }
             }
+            if (row[1] as u64).is_multiple_of(relay_every) {
+                relay(&mut telemetry_msg, row);
+                let _ = telemetry.send(&telemetry_msg);
+            }
         });
-        let _ = status_plant.latest();
-        let _ = status_control.latest();
+        let now = Instant::now();
+        let [wp, wc] = &mut watch;
+        for (w, sub) in [(wp, &mut status_plant), (wc, &mut status_control)] {
+            if let Ok(Some(st)) = sub.latest() {
+                if st.heartbeat != w.heartbeat {
+                    w.heartbeat = st.heartbeat;
+                    w.seen = now;
+                }
+                w.finished = st.state == ProcessState::Exited.as_u32()
+                    || st.state == ProcessState::Fault.as_u32();
+            }
+        }
         if children.all_exited() {
             break;
+        }
+        // A child whose heartbeat stopped (hung, stopped, or starved) ends the run: stop both, report it.
+        if hung.is_none() {
+            if let Some(w) = watch
+                .iter()
+                .find(|w| !w.finished && now.duration_since(w.seen) > HEARTBEAT_DEADLINE)
+            {
+                hung = Some(format!(
+                    "the {} process's heartbeat stopped at {} for more than {} ms: the run was stopped",
+                    w.who,
+                    w.heartbeat,
+                    HEARTBEAT_DEADLINE.as_millis()
+                ));
+                word.command = SupervisorCommand::Stop.as_u32();
+                publish(&mut word, &mut interlock);
+                children.stop();
+            }
         }
         if rt_core::process::stop_requested() && !interrupted {
             interrupted = true;
@@ -341,6 +422,7 @@ pub fn run(args: &RunArgs) -> CliResult {
     let final_plant = status_plant.latest().ok().flatten().unwrap_or_default();
     let final_control = status_control.latest().ok().flatten().unwrap_or_default();
     drop(interlock);
+    drop(telemetry);
     drop(status_plant);
     drop(status_control);
     drop(node);
@@ -387,6 +469,12 @@ pub fn run(args: &RunArgs) -> CliResult {
             "rows": counts.rows,
             "misordered": counts.misordered,
         },
+        // Per loop, written by each process at exit (real time only): wake-up latency, execution time,
+        // sample age, round trip, in ns; max and p99.9 are the figures to read first.
+        "loops": {
+            "plant": loop_histograms(&dir, "plant"),
+            "control": loop_histograms(&dir, "control"),
+        },
     });
     if counts.rows != timing.ticks {
         report.failures.push(format!(
@@ -398,6 +486,9 @@ pub fn run(args: &RunArgs) -> CliResult {
         report
             .failures
             .push("interrupted (SIGINT/SIGTERM): the run stopped early".into());
+    }
+    if let Some(h) = hung {
+        report.failures.push(h);
     }
     if !report.failures.is_empty() {
         report.result = "fail";
@@ -412,6 +503,23 @@ pub fn run(args: &RunArgs) -> CliResult {
         );
     }
     finish(&dir, &report, args.json)
+}
+
+/// One telemetry sample from a merged trace row: the tick and the first signals in trace column order
+/// (`eha-plant`'s then `eha-control`'s columns, as `trace.csv` names them).
+fn relay(msg: &mut TelemetryV1, row: &[f64]) {
+    msg.tick = row[1] as u64;
+    msg.publish_ns = MonotonicClock.now_ns();
+    let n = row.len().min(msg.values.len());
+    msg.values[..n].copy_from_slice(&row[..n]);
+    msg.count = n as u32;
+}
+
+fn loop_histograms(dir: &Path, who: &str) -> serde_json::Value {
+    std::fs::read_to_string(dir.join(format!("{who}.histograms.json")))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null)
 }
 
 fn status_json(s: &StatusV1, exit: &str) -> serde_json::Value {
