@@ -343,3 +343,107 @@ fn a_hung_controller_stops_the_run_and_is_named() {
         }
     }
 }
+
+#[test]
+fn injected_misses_are_counted_where_injected_and_replay_identically() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-withhold").unwrap();
+    let dir = base.path().join("run");
+    let (_, r) = run_json(
+        &[
+            "run",
+            "paper-case",
+            "--decimate",
+            "1",
+            "--withhold-commands",
+            "5000,20000",
+        ],
+        &dir,
+    );
+    assert!(r["counters"]["late_commands"].as_u64().unwrap() >= 2);
+    let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (tick, late, applied) = (
+        col("tick"),
+        col("late_command"),
+        col("command_tick_applied"),
+    );
+    let mut seen = 0;
+    for l in lines {
+        let v: Vec<&str> = l.split(',').collect();
+        let k: u64 = v[tick].parse().unwrap();
+        if k == 5001 || k == 20001 {
+            assert_eq!(v[late].parse::<f64>().unwrap(), 1.0, "tick {k} late");
+            assert!(
+                v[applied].parse::<f64>().unwrap() < (k - 1) as f64,
+                "tick {k} held an older command"
+            );
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 2);
+    let rep = run_with_timeout(eha().arg("replay").arg(&dir), Duration::from_secs(120));
+    assert_eq!(rep.status.code(), Some(0), "{}", rep.stdout);
+    assert!(rep.stdout.starts_with("identical"));
+}
+
+#[test]
+fn a_killed_supervisors_leftovers_are_cleaned_next_time() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-killed").unwrap();
+    let dir = base.path().join("run");
+    let mut g = ChildGuard::spawn(
+        eha()
+            .args(["run", "chirp", "--out"])
+            .arg(&dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    while !dir.join("pids.json").is_file() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let pids: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
+    g.kill();
+    // Both real-time processes get their death signal, go safe and exit.
+    for who in ["plant", "control"] {
+        let pid = pids[who].as_i64().unwrap();
+        let t0 = Instant::now();
+        while pid_alive(pid) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "{who} ({pid}) ended after the supervisor died"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    let run_id = pids["run_id"].as_str().unwrap();
+    let rings: Vec<_> = ["plant", "control"]
+        .iter()
+        .map(|w| Path::new("/dev/shm").join(format!("eha-{run_id}-{w}.ring")))
+        .collect();
+    assert!(
+        rings.iter().any(|r| r.exists()),
+        "the killed supervisor left its rings"
+    );
+    let c = run_with_timeout(eha().args(["clean", "--json"]), Duration::from_secs(60));
+    assert_eq!(c.status.code(), Some(0), "{}", c.stderr);
+    for r in &rings {
+        assert!(!r.exists(), "{} cleaned", r.display());
+    }
+    let v: Value = serde_json::from_str(&c.stdout).unwrap();
+    let left: Vec<&str> = v["services_remaining"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|s| s.as_str())
+        .collect();
+    assert!(
+        !left.iter().any(|s| s.contains(run_id)),
+        "no service of the killed run remains: {left:?}"
+    );
+}

@@ -97,6 +97,11 @@ fn run() -> Result<(), String> {
             role: ProcessRole::Control.as_u32(),
             ..StatusV1::default()
         },
+        withhold: {
+            let mut w = cfg.withhold_command_ticks.clone();
+            w.sort_unstable();
+            w
+        },
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -124,6 +129,8 @@ struct Ports {
     interlock: Subscriber<InterlockV1>,
     ring: RingWriter,
     status_msg: StatusV1,
+    /// Ticks whose command is computed but not sent (injected misses), sorted.
+    withhold: Vec<u64>,
 }
 
 impl Ports {
@@ -216,7 +223,7 @@ fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
     }
 }
 
-/// Answers y_k: u_k published, the record written.
+/// Answers y_k: u_k published (unless withheld: an injected miss), the record written.
 #[inline]
 fn answer(
     side: &mut ControlSide,
@@ -229,7 +236,9 @@ fn answer(
     let input = sensor_input_from_payload(y, side.atmospheric_pa());
     let u = side.step(k, &input);
     let msg = commands_payload(&u, MonotonicClock.now_ns(), flags);
-    ports.commands.send(&msg).map_err(|e| e.to_string())?;
+    if ports.withhold.binary_search(&k).is_err() {
+        ports.commands.send(&msg).map_err(|e| e.to_string())?;
+    }
     row[0] = k as f64;
     side.record(k, &input, &u, &mut row[1..]);
     ports.ring.push(row);

@@ -82,6 +82,10 @@ pub struct RunConfig {
     pub lockstep_timeout_ns: u64,
     /// Both modes: the longest wait for the supervisor's start, ns.
     pub start_timeout_ns: u64,
+    /// Injected misses (tests, studies): the controller computes and records u_k for these ticks but does
+    /// not publish it, so the plant finds it missing (a late command) exactly there. Sorted.
+    #[serde(default)]
+    pub withhold_command_ticks: Vec<u64>,
 }
 
 impl RunConfig {

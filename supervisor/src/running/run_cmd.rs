@@ -96,6 +96,10 @@ pub struct RunArgs {
     /// Lockstep: the longest wait for the peer's sample before the run fails.
     #[arg(long, default_value = "10s", value_name = "DURATION")]
     pub lockstep_timeout: String,
+    /// Injected misses: the controller computes u_k for these ticks (comma-separated) but does not send it,
+    /// so the plant counts a late command there and holds the older one (tests of replay and accounting).
+    #[arg(long, value_name = "TICKS", value_delimiter = ',')]
+    pub withhold_commands: Vec<u64>,
     /// Print the report as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -131,6 +135,11 @@ pub fn run(args: &RunArgs) -> CliResult {
                 cpus
             )));
         }
+    }
+    if mode == RunMode::Lockstep && !args.withhold_commands.is_empty() {
+        return Err(CliError::invalid(
+            "--withhold-commands: real time only (lockstep waits for every command; its logical twin is a scenario fault)",
+        ));
     }
     let lockstep_timeout_ns = parse_duration_ns(&args.lockstep_timeout)
         .ok()
@@ -242,6 +251,7 @@ pub fn run(args: &RunArgs) -> CliResult {
         control_ring: control_ring_path.display().to_string(),
         lockstep_timeout_ns,
         start_timeout_ns: READY_TIMEOUT.as_nanos() as u64,
+        withhold_command_ticks: args.withhold_commands.clone(),
     };
     let config_file = write("run.toml", &cfg.to_toml())?;
 
