@@ -103,3 +103,60 @@ pub fn write_loop_histograms(
     std::fs::write(&json_path, format!("{{{}}}", summaries.join(",")))
         .map_err(|e| err(&json_path, e))
 }
+
+/// Real time: SCHED_FIFO at the placement's priority on its CPU, memory locked, stack and heap prefaulted,
+/// timer slack 1 ns, each step verified (a one-line warning per step not obtained). Lockstep: only the CPU.
+pub fn setup_thread(
+    mode: crate::contract::run_config::RunMode,
+    place: &crate::contract::run_config::Placement,
+    who: &str,
+) {
+    use crate::exec::rt_setup::{apply_to_current_thread, RtRequest};
+    let req = match mode {
+        crate::contract::run_config::RunMode::Realtime => RtRequest {
+            fifo_priority: place.priority,
+            cpus: place.cpu.map(|c| vec![c]),
+            lock_memory: true,
+            prefault_stack_bytes: 256 * 1024,
+            prefault_heap_bytes: 4 << 20,
+            timer_slack_ns: Some(1),
+        },
+        crate::contract::run_config::RunMode::Lockstep => RtRequest {
+            cpus: place.cpu.map(|c| vec![c]),
+            ..RtRequest::default()
+        },
+    };
+    for w in apply_to_current_thread(&req).warnings() {
+        eprintln!("{who}: warning: {w}");
+    }
+}
+
+/// Waits (bounded) for the supervisor's Run and returns the common anchor; a Stop, SIGTERM/SIGINT or the
+/// timeout end the wait with an error.
+pub fn wait_for_start(
+    interlock: &mut crate::ipc::Subscriber<crate::contract::payloads::InterlockV1>,
+    timeout_ns: u64,
+) -> Result<u64, String> {
+    use crate::contract::payloads::SupervisorCommand;
+    let policy = crate::ipc::WaitPolicy::sleeping(200_000, timeout_ns);
+    let (got, _) = crate::ipc::wait::wait_with(&policy, || {
+        if stop_requested() {
+            return Some(None);
+        }
+        match interlock.latest() {
+            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => {
+                Some(Some(m.anchor_ns))
+            }
+            Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32() => Some(None),
+            _ => None,
+        }
+    });
+    match got {
+        Some(Some(anchor)) => Ok(anchor),
+        Some(None) => Err("stopped before the start".into()),
+        None => Err(format!(
+            "no start from the supervisor within {} ms",
+            timeout_ns / 1_000_000
+        )),
+    }
+}

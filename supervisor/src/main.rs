@@ -11,7 +11,13 @@ use clap::{Parser, Subcommand};
 /// Real-time emulator of an electro-hydrostatic actuator (EHA) test bench: plant and controller processes on
 /// hard-periodic loops over zero-copy iceoryx2 channels, under a supervisor with a latched safety interlock.
 #[derive(Debug, Parser)]
-#[command(name = "eha", version, about, long_about = None)]
+#[command(
+    name = "eha",
+    version,
+    about = "Real-time EHA emulator: plant and controller processes on hard-periodic loops over iceoryx2, \
+             under this supervisor; in-process simulation, replay, latency benchmarks, machine checks",
+    long_about = None
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

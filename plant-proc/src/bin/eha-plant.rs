@@ -16,7 +16,6 @@ use rt_core::contract::run_config::{RunConfig, RunMode};
 use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::exec::executor::{ExecConfig, Executor};
-use rt_core::exec::rt_setup::{self, RtRequest};
 use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPolicy};
 use rt_core::process;
 use rt_core::shm_ring::RingWriter;
@@ -50,24 +49,7 @@ fn run() -> Result<(), String> {
     }
     let mut side = build_plant(&cfg)?;
 
-    if cfg.mode == RunMode::Realtime {
-        let report = rt_setup::apply_to_current_thread(&RtRequest {
-            fifo_priority: cfg.plant.priority,
-            cpus: cfg.plant.cpu.map(|c| vec![c]),
-            lock_memory: true,
-            prefault_stack_bytes: 256 * 1024,
-            prefault_heap_bytes: 4 << 20,
-            timer_slack_ns: Some(1),
-        });
-        for w in report.warnings() {
-            eprintln!("eha-plant: warning: {w}");
-        }
-    } else if let Some(cpu) = cfg.plant.cpu {
-        let _ = rt_setup::apply_to_current_thread(&RtRequest {
-            cpus: Some(vec![cpu]),
-            ..RtRequest::default()
-        });
-    }
+    process::setup_thread(cfg.mode, &cfg.plant, "eha-plant");
 
     let run_id = RunId::new(&cfg.run_id).map_err(|e| e.to_string())?;
     let node = RunNode::open(&run_id, Role::Plant).map_err(|e| e.to_string())?;
@@ -95,7 +77,7 @@ fn run() -> Result<(), String> {
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
     ports.publish_status(ProcessState::Ready, 0)?;
-    let anchor = wait_for_start(&mut ports, &cfg)?;
+    let anchor = process::wait_for_start(&mut ports.interlock, cfg.start_timeout_ns)?;
     let outcome = match cfg.mode {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
@@ -170,30 +152,6 @@ fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
 }
 
 /// Waits (bounded) for the supervisor's Run with the common anchor.
-fn wait_for_start(ports: &mut Ports, cfg: &RunConfig) -> Result<u64, String> {
-    let policy = WaitPolicy::sleeping(200_000, cfg.start_timeout_ns);
-    let (got, _) = rt_core::ipc::wait::wait_with(&policy, || {
-        if process::stop_requested() {
-            return Some(None);
-        }
-        match ports.interlock.latest() {
-            Ok(Some(m)) if m.command == SupervisorCommand::Run.as_u32() && m.anchor_ns > 0 => {
-                Some(Some(m.anchor_ns))
-            }
-            Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32() => Some(None),
-            _ => None,
-        }
-    });
-    match got {
-        Some(Some(anchor)) => Ok(anchor),
-        Some(None) => Err("stopped before the start".into()),
-        None => Err(format!(
-            "no start from the supervisor within {} ms",
-            cfg.start_timeout_ns / 1_000_000
-        )),
-    }
-}
-
 /// One tick of the plant, the same in both modes: y_k out, the newest command in, integrate, record.
 #[inline]
 fn plant_tick(

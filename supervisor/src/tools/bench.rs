@@ -9,9 +9,6 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
 
-use std::io::Write as _;
-
-use latency::export::interval_log::IntervalLogWriter;
 use latency::hist::LatencyHist;
 use latency::Summary;
 use rt_core::exec::clock::{Clock, MonotonicClock};
@@ -21,13 +18,14 @@ use rt_core::exec::schedule::StallPolicy;
 use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
+use super::bench_files::{write_bench_files, LoggedSlice};
 use crate::error::{CliError, CliResult, EXIT_OK};
 use crate::outputs::run_dir::create_run_dir;
 
-/// Histograms resolve latencies up to 10 s; longer ones are clamped and counted, never dropped.
-const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// cyclictest-format histogram: 1 us bins up to this many microseconds (overflows counted beyond).
 const CYCLICTEST_MAX_US: usize = 10_000;
+/// Histograms resolve latencies up to 10 s; longer ones are clamped and counted, never dropped.
+const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 
 /// Arguments of `eha bench`.
 #[derive(Debug, clap::Args)]
@@ -496,28 +494,29 @@ fn run_executor_slice(exec: &mut Executor<MonotonicClock>, wakes: u64) {
 
 /// Writes the percentile files, the interval log and the cyclictest-format histogram.
 fn write_files(out: &Path, run: &LoopBenchRun) -> Result<(), CliError> {
-    let io = |p: &Path, e: std::io::Error| CliError::infra(format!("{}: {e}", p.display()));
-    for a in &run.arms {
-        let p = out.join(format!("{}.percentiles.txt", a.name));
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
-        latency::export::percentiles::write_percentiles(&a.hist, &mut f).map_err(|e| io(&p, e))?;
-        f.flush().map_err(|e| io(&p, e))?;
-    }
-    let p = out.join("latency.hlog");
-    let f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
-    let mut log = IntervalLogWriter::new(f, run.start_wall).map_err(|e| io(&p, e))?;
-    log.write_comment("[eha bench --loop: one interval per slice, tagged by loop]")
-        .map_err(|e| io(&p, e))?;
-    for s in &run.slices {
-        log.write_interval(run.arms[s.arm].name, s.start, s.length, &s.hist)
-            .map_err(|e| io(&p, e))?;
-    }
-    log.flush().map_err(|e| io(&p, e))?;
-    let p = out.join("histogram.txt");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
+    let percentiles: Vec<(String, &LatencyHist)> = run
+        .arms
+        .iter()
+        .map(|a| (a.name.to_string(), &a.hist))
+        .collect();
+    let slices: Vec<LoggedSlice<'_>> = run
+        .slices
+        .iter()
+        .map(|s| LoggedSlice {
+            tag: run.arms[s.arm].name,
+            start: s.start,
+            length: s.length,
+            hist: &s.hist,
+        })
+        .collect();
     let cols: Vec<&LatencyHist> = run.arms.iter().map(|a| &a.hist).collect();
-    latency::export::cyclictest::write_cyclictest_hist(&cols, CYCLICTEST_MAX_US, &mut f)
-        .map_err(|e| io(&p, e))?;
-    f.flush().map_err(|e| io(&p, e))?;
-    Ok(())
+    write_bench_files(
+        out,
+        &percentiles,
+        run.start_wall,
+        "[eha bench --loop: one interval per slice, tagged by loop]",
+        &slices,
+        &cols,
+        CYCLICTEST_MAX_US,
+    )
 }

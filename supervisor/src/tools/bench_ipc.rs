@@ -19,7 +19,6 @@
 //! CLOCK_MONOTONIC when it answers minus the bench's before it sent: same machine, same clock) is reported
 //! beside it. Round trips that get no answer within 10 ms are counted as missed, never dropped.
 
-use std::io::Write as _;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, SystemTime};
@@ -28,7 +27,6 @@ use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
 use latency::baseline::{monotonic_now_ns, sleep_until_ns};
-use latency::export::interval_log::IntervalLogWriter;
 use latency::hist::LatencyHist;
 use latency::Summary;
 use rt_core::contract::channels::{Channel, RunId};
@@ -39,6 +37,7 @@ use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
 use super::bench::{BenchArgs, Ratios};
+use super::bench_files::{write_bench_files, LoggedSlice};
 use crate::error::{CliError, CliResult, EXIT_OK};
 use crate::outputs::run_dir::create_run_dir;
 
@@ -678,32 +677,31 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
 /// Writes the percentile files (one-way and forward per arm), the interval log of the one-way slices and
 /// the cyclictest-format histogram of the one-way latencies, as `eha bench --loop` does.
 fn write_files(out: &Path, run: &IpcBenchRun) -> Result<(), CliError> {
-    let io = |p: &Path, e: std::io::Error| CliError::infra(format!("{}: {e}", p.display()));
+    let mut percentiles: Vec<(String, &LatencyHist)> = Vec::new();
     for a in &run.arms {
-        for (suffix, hist) in [("", &a.one_way_hist), ("-forward", &a.forward_hist)] {
-            let p = out.join(format!("{}{suffix}.percentiles.txt", a.name));
-            let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
-            latency::export::percentiles::write_percentiles(hist, &mut f).map_err(|e| io(&p, e))?;
-            f.flush().map_err(|e| io(&p, e))?;
-        }
+        percentiles.push((a.name.to_string(), &a.one_way_hist));
+        percentiles.push((format!("{}-forward", a.name), &a.forward_hist));
     }
-    let p = out.join("latency.hlog");
-    let f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
-    let mut log = IntervalLogWriter::new(f, run.start_wall).map_err(|e| io(&p, e))?;
-    log.write_comment("[eha bench --ipc: one-way latency (round trip / 2), one interval per slice, tagged by arm]")
-        .map_err(|e| io(&p, e))?;
-    for s in &run.slices {
-        log.write_interval(run.arms[s.arm].name, s.start, s.length, &s.hist)
-            .map_err(|e| io(&p, e))?;
-    }
-    log.flush().map_err(|e| io(&p, e))?;
-    let p = out.join("histogram.txt");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(|e| io(&p, e))?);
+    let slices: Vec<LoggedSlice<'_>> = run
+        .slices
+        .iter()
+        .map(|s| LoggedSlice {
+            tag: run.arms[s.arm].name,
+            start: s.start,
+            length: s.length,
+            hist: &s.hist,
+        })
+        .collect();
     let cols: Vec<&LatencyHist> = run.arms.iter().map(|a| &a.one_way_hist).collect();
-    latency::export::cyclictest::write_cyclictest_hist(&cols, CYCLICTEST_MAX_US, &mut f)
-        .map_err(|e| io(&p, e))?;
-    f.flush().map_err(|e| io(&p, e))?;
-    Ok(())
+    write_bench_files(
+        out,
+        &percentiles,
+        run.start_wall,
+        "[eha bench --ipc: one-way latency (round trip / 2), one interval per slice, tagged by arm]",
+        &slices,
+        &cols,
+        CYCLICTEST_MAX_US,
+    )
 }
 
 /// Runs the hidden `eha __ipc-peer`: answers the bench's pings on both arms until the stop ping, the

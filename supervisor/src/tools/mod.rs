@@ -2,5 +2,6 @@
 
 pub mod aero;
 pub mod bench;
+pub mod bench_files;
 pub mod bench_ipc;
 pub mod doctor;
