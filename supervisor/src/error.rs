@@ -6,10 +6,8 @@
 use std::fmt;
 
 /// Exit code: ran and met its expectations.
-#[allow(dead_code)]
 pub const EXIT_OK: i32 = 0;
 /// Exit code: ran and did not meet its expectations.
-#[allow(dead_code)]
 pub const EXIT_FAILED: i32 = 1;
 /// Exit code: invalid input.
 pub const EXIT_INVALID: i32 = 2;
