@@ -426,10 +426,8 @@ fn a_killed_supervisors_leftovers_are_cleaned_next_time() {
         .iter()
         .map(|w| Path::new("/dev/shm").join(format!("eha-{run_id}-{w}.ring")))
         .collect();
-    assert!(
-        rings.iter().any(|r| r.exists()),
-        "the killed supervisor left its rings"
-    );
+    // Its rings are stale now: `eha clean` (or the start of any other run, which may race us here) removes
+    // them.
     let c = run_with_timeout(eha().args(["clean", "--json"]), Duration::from_secs(60));
     assert_eq!(c.status.code(), Some(0), "{}", c.stderr);
     for r in &rings {

@@ -36,10 +36,13 @@ pub struct Merger {
     pub skipped_ticks: Vec<u64>,
     /// (tick, applied command tick) where the plant applied anything but u_{k-1} (the replay schedule).
     pub applied_exceptions: Vec<(u64, i64)>,
+    /// The first tick whose controller record carries a latched fault, and its code.
+    pub controller_trip: Option<(u64, u16)>,
 }
 
 const LATE_COL: usize = PLANT_OFFSET + 31; // "late_command" in PLANT_COLUMNS (checked in tests)
 const APPLIED_COL: usize = PLANT_OFFSET + 30; // "command_tick_applied"
+const FAULT_COL: usize = ROW_LEN - 1; // "controller_fault", the controller's last column
 
 impl Merger {
     pub fn new(period_ns: u64) -> Merger {
@@ -52,6 +55,7 @@ impl Merger {
             counts: MergeCounts::default(),
             skipped_ticks: Vec::new(),
             applied_exceptions: Vec::new(),
+            controller_trip: None,
         }
     }
 
@@ -104,6 +108,10 @@ impl Merger {
                 Some(c) if c[0] as u64 == k => {
                     row[CONTROL_OFFSET..ROW_LEN].copy_from_slice(&c[1..1 + CONTROL_COLUMNS.len()]);
                     self.control.pop_front();
+                    let fault = row[FAULT_COL];
+                    if self.controller_trip.is_none() && fault > 0.0 {
+                        self.controller_trip = Some((k, fault as u16));
+                    }
                 }
                 _ => {
                     row[CONTROL_OFFSET..ROW_LEN].fill(f64::NAN);

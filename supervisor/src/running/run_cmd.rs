@@ -31,7 +31,7 @@ use crate::outputs::report::Counters;
 use crate::outputs::run_dir::create_run_dir;
 use crate::outputs::trace::{TraceFiles, TraceOptions, TraceWriter};
 use crate::studies::scenarios::load;
-use crate::studies::sim::{operating_point, resolve_timing, trace_schema, SimRun};
+use crate::studies::sim::{operating_point, resolve_timing, trace_schema, ControllerTrip, SimRun};
 use crate::studies::sim_cmd::{build_report, finish, write_run_dir};
 
 /// Records each ring holds: 2 s at 10 kHz (the supervisor drains every millisecond).
@@ -454,7 +454,10 @@ pub fn run(args: &RunArgs) -> CliResult {
         timing,
         trace,
         wall_s,
-        trip: None,
+        // The controller's monitors latch a fault in its record: the controller layer's trip.
+        trip: merger.controller_trip.and_then(|(tick, code)| {
+            control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
+        }),
         late_commands: counts.late_commands,
     };
     let mut report = build_report(&l, &sim_run, mode.name())?;
