@@ -127,7 +127,7 @@ pub fn run(args: &RunArgs) -> CliResult {
             args.priority
         )));
     }
-    let cpus = online_cpus();
+    let cpus = crate::tools::bench::online_cpus();
     if let Some(c) = args.cpu {
         if !cpus.contains(&c) {
             return Err(CliError::invalid(format!(
@@ -609,10 +609,6 @@ pub fn find_binaries(bin_dir: Option<&Path>) -> Result<Binaries, CliError> {
         plant: find("eha-plant")?,
         control: find("eha-control")?,
     })
-}
-
-fn online_cpus() -> Vec<usize> {
-    rt_core::exec::rt_setup::process_allowed_cpus().unwrap_or_else(|_| vec![0])
 }
 
 /// The two children: spawned, watched, reaped by pid.

@@ -250,7 +250,8 @@ fn print_summary(report: &LoopBenchReport<'_>, arms: &[ArmResult]) {
     println!("files: {}", report.out_dir);
 }
 
-fn parse_dur(flag: &str, text: &str, min_ns: u64, max_ns: u64) -> Result<u64, CliError> {
+/// A duration flag in `min_ns ..= max_ns`; the error names the flag, the value and the range.
+pub(crate) fn parse_dur(flag: &str, text: &str, min_ns: u64, max_ns: u64) -> Result<u64, CliError> {
     let v =
         parse_duration_ns(text).map_err(|e| CliError::invalid(format!("{flag} {text}: {e}")))?;
     if v < min_ns || v > max_ns {
@@ -291,13 +292,13 @@ pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
             let n: usize = text.parse().map_err(|_| {
                 CliError::invalid(format!(
                     "--cpu {text}: not a CPU number (valid {})",
-                    cpu_list(&online)
+                    rt_setup::format_cpu_list(&online)
                 ))
             })?;
             if !online.contains(&n) {
                 return Err(CliError::invalid(format!(
                     "--cpu {n}: no such CPU on this machine (valid {})",
-                    cpu_list(&online)
+                    rt_setup::format_cpu_list(&online)
                 )));
             }
             n
@@ -322,29 +323,9 @@ pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
     })
 }
 
-/// The CPUs this process may run on.
-fn online_cpus() -> Vec<usize> {
-    // SAFETY: cpu_set_t is plain data; sched_getaffinity fills it for the calling thread.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return vec![0];
-        }
-        (0..libc::CPU_SETSIZE as usize)
-            .filter(|&c| libc::CPU_ISSET(c, &set))
-            .collect()
-    }
-}
-
-fn cpu_list(cpus: &[usize]) -> String {
-    match (cpus.first(), cpus.last()) {
-        (Some(a), Some(b)) if cpus.len() == b - a + 1 => format!("{a}-{b}"),
-        _ => cpus
-            .iter()
-            .map(|c| c.to_string())
-            .collect::<Vec<_>>()
-            .join(","),
-    }
+/// The CPUs this process may run on (online and in its affinity set).
+pub(crate) fn online_cpus() -> Vec<usize> {
+    rt_setup::available_cpus().unwrap_or_else(|_| vec![0])
 }
 
 /// Runs the rotation on a dedicated thread with the requested real-time setup.

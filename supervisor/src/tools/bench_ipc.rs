@@ -33,9 +33,10 @@ use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::payloads::{CommandsV1, SensorsV1};
 use rt_core::exec::rt_setup::{self, RtRequest};
 use rt_core::ipc::{Publisher, Role, RunNode, TickSubscriber};
-use rt_core::units::{parse_duration_ns, Ns};
+use rt_core::units::Ns;
 use serde::Serialize;
 
+use super::bench::parse_dur;
 use super::bench::{BenchArgs, Ratios};
 use super::bench_files::{write_bench_files, LoggedSlice};
 use crate::error::{CliError, CliResult, EXIT_OK};
@@ -261,19 +262,6 @@ fn print_summary(report: &IpcBenchReport<'_>) {
         met(g.ratio_met)
     );
     println!("files: {}", report.out_dir);
-}
-
-fn parse_dur(flag: &str, text: &str, min_ns: u64, max_ns: u64) -> Result<u64, CliError> {
-    let v =
-        parse_duration_ns(text).map_err(|e| CliError::invalid(format!("{flag} {text}: {e}")))?;
-    if v < min_ns || v > max_ns {
-        return Err(CliError::invalid(format!(
-            "{flag} {text}: out of range (valid {} to {})",
-            Ns(min_ns),
-            Ns(max_ns)
-        )));
-    }
-    Ok(v)
 }
 
 /// Checks the arguments `eha bench --ipc` uses and picks the two CPUs.
