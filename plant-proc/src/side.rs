@@ -9,6 +9,7 @@
 //! shows it is y_{k+1}. It knows nothing about processes or clocks.
 
 use rt_core::contract::params::EhaParams;
+use rt_core::contract::process_faults::ProcessFaultKind;
 use rt_core::contract::scenario::{tick_of, PositionFeedback, Scenario};
 
 use crate::faults::PlantFault;
@@ -165,6 +166,10 @@ impl PlantSide {
         };
         let mut schedule = Vec::with_capacity(scenario.faults.len());
         for (index, f) in scenario.faults.iter().enumerate() {
+            if ProcessFaultKind::from_name(&f.kind).is_some() {
+                // A process, timing or command fault: the run's business, not the physics'.
+                continue;
+            }
             let fault: PlantFault = f.kind.parse().map_err(|e| SideError::Fault {
                 index,
                 message: format!("{e}"),

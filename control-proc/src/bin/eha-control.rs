@@ -15,7 +15,7 @@ use latency::LatencyHist;
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    command_flags, CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV1,
+    command_flags, CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV2,
     SupervisorCommand,
 };
 use rt_core::contract::run_config::{RunConfig, RunMode};
@@ -67,17 +67,17 @@ fn run() -> Result<(), String> {
             .publisher::<CommandsV1>(Channel::Commands)
             .map_err(|e| e.to_string())?,
         status: node
-            .publisher::<StatusV1>(Channel::StatusControl)
+            .publisher::<StatusV2>(Channel::StatusControl)
             .map_err(|e| e.to_string())?,
         interlock: node
             .subscriber::<InterlockV1>(Channel::Interlock)
             .map_err(|e| e.to_string())?,
         ring: RingWriter::open(std::path::Path::new(&cfg.control_ring), ROW_LEN)
             .map_err(|e| e.to_string())?,
-        status_msg: StatusV1 {
+        status_msg: StatusV2 {
             process_id: std::process::id(),
             role: ProcessRole::Control.as_u32(),
-            ..StatusV1::default()
+            ..StatusV2::default()
         },
         withhold: {
             let mut w = cfg.withhold_command_ticks.clone();
@@ -107,10 +107,10 @@ fn run() -> Result<(), String> {
 struct Ports {
     sensors: TickSubscriber<SensorsV1>,
     commands: Publisher<CommandsV1>,
-    status: Publisher<StatusV1>,
+    status: Publisher<StatusV2>,
     interlock: Subscriber<InterlockV1>,
     ring: RingWriter,
-    status_msg: StatusV1,
+    status_msg: StatusV2,
     /// Ticks whose command is computed but not sent (injected misses), sorted.
     withhold: Vec<u64>,
 }

@@ -10,7 +10,7 @@ use plant_proc::side::{command_from_payload, sensors_payload, PlantSide, PLANT_C
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV1, SupervisorCommand,
+    CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV2, SupervisorCommand,
 };
 use rt_core::contract::run_config::{RunConfig, RunMode};
 use rt_core::contract::scenario::Scenario;
@@ -61,17 +61,17 @@ fn run() -> Result<(), String> {
             .tick_subscriber::<CommandsV1>(Channel::Commands)
             .map_err(|e| e.to_string())?,
         status: node
-            .publisher::<StatusV1>(Channel::StatusPlant)
+            .publisher::<StatusV2>(Channel::StatusPlant)
             .map_err(|e| e.to_string())?,
         interlock: node
             .subscriber::<InterlockV1>(Channel::Interlock)
             .map_err(|e| e.to_string())?,
         ring: RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN)
             .map_err(|e| e.to_string())?,
-        status_msg: StatusV1 {
+        status_msg: StatusV2 {
             process_id: std::process::id(),
             role: ProcessRole::Plant.as_u32(),
-            ..StatusV1::default()
+            ..StatusV2::default()
         },
     };
 
@@ -97,10 +97,10 @@ fn run() -> Result<(), String> {
 struct Ports {
     sensors: Publisher<SensorsV1>,
     commands: TickSubscriber<CommandsV1>,
-    status: Publisher<StatusV1>,
+    status: Publisher<StatusV2>,
     interlock: Subscriber<InterlockV1>,
     ring: RingWriter,
-    status_msg: StatusV1,
+    status_msg: StatusV2,
 }
 
 impl Ports {

@@ -12,7 +12,7 @@
 
 use std::fmt;
 
-use super::payloads::{CommandsV1, InterlockV1, Payload, SensorsV1, StatusV1, TelemetryV1};
+use super::payloads::{CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV1};
 
 /// First component of every service name of the project.
 pub const SERVICE_ROOT: &str = "eha";
@@ -129,9 +129,9 @@ pub enum Channel {
     Sensors,
     /// `commands`: controller -> plant, [`CommandsV1`], 10 kHz.
     Commands,
-    /// `status/plant`: plant -> supervisor, [`StatusV1`], 1 kHz.
+    /// `status/plant`: plant -> supervisor, [`StatusV2`], 1 kHz.
     StatusPlant,
-    /// `status/control`: controller -> supervisor, [`StatusV1`], 1 kHz.
+    /// `status/control`: controller -> supervisor, [`StatusV2`], 1 kHz.
     StatusControl,
     /// `interlock`: supervisor -> all, [`InterlockV1`], on event then 1 kHz.
     Interlock,
@@ -166,7 +166,7 @@ impl Channel {
         match self {
             Channel::Sensors => SensorsV1::TYPE_NAME,
             Channel::Commands => CommandsV1::TYPE_NAME,
-            Channel::StatusPlant | Channel::StatusControl => StatusV1::TYPE_NAME,
+            Channel::StatusPlant | Channel::StatusControl => StatusV2::TYPE_NAME,
             Channel::Interlock => InterlockV1::TYPE_NAME,
             Channel::Telemetry => TelemetryV1::TYPE_NAME,
         }
@@ -395,7 +395,7 @@ mod tests {
         ] {
             assert!(c.spec().max_subscribers <= 2, "{c}");
         }
-        assert_eq!(Channel::StatusPlant.type_name(), "eha::StatusV1");
+        assert_eq!(Channel::StatusPlant.type_name(), "eha::StatusV2");
         assert_eq!(Channel::Telemetry.type_name(), "eha::TelemetryV1");
     }
 }

@@ -223,8 +223,8 @@ payload! {
     /// (every 10th tick) and at every change of state: the heartbeat and counters the supervisor watches.
     /// Counters are totals since the process started (never reset), so a lost sample loses nothing.
     #[derive(Default)]
-    type_name = "eha::StatusV1";
-    pub struct StatusV1 {
+    type_name = "eha::StatusV2";
+    pub struct StatusV2 {
         /// Process id of the publisher (getpid), so the supervisor can match it to the child it spawned.
         pub process_id: u32,
         /// Who publishes: [`ProcessRole`] as u32 (1 = plant, 2 = controller).
@@ -259,6 +259,19 @@ payload! {
         pub state: u32,
         /// The process's latched fault code, 0 = none (controller: control-proc's `FaultCode`; plant: its own).
         pub fault_code: u32,
+        /// Deadline misses (overruns) in a row up to the newest tick (0 when the newest tick made its
+        /// deadline): the supervisor's consecutive-miss limit reads it.
+        pub miss_run: u64,
+        /// The process's own interlock latch: fault tick of the latched trip (0 when not latched).
+        pub fault_tick: u64,
+        /// The process's own interlock latch: trip tick (0 when not latched).
+        pub trip_tick: u64,
+        /// Heap allocations made by the loop thread since the loop started (0 in a nominal run).
+        pub loop_allocs: u64,
+        /// The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
+        pub safe_reason: u32,
+        /// The newest interlock `reset_seq` the process applied (low 32 bits).
+        pub reset_seq_seen: u32,
     }
 }
 
@@ -349,7 +362,7 @@ impl Ticked for CommandsV1 {
         self.tick
     }
 }
-impl Ticked for StatusV1 {
+impl Ticked for StatusV2 {
     fn tick(&self) -> u64 {
         self.tick
     }
@@ -420,7 +433,7 @@ macro_rules! code_enum {
 }
 
 code_enum! {
-    /// [`StatusV1::role`].
+    /// [`StatusV2::role`].
     pub enum ProcessRole {
         /// `eha-plant`, the plant / load emulator.
         Plant = 1 => "plant",
@@ -430,7 +443,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// [`StatusV1::state`]: the life of a real-time process.
+    /// [`StatusV2::state`]: the life of a real-time process.
     pub enum ProcessState {
         /// Setting up: real-time setup, opening channels.
         Starting = 1 => "starting",
@@ -468,6 +481,8 @@ code_enum! {
         Scenario = 8 => "scenario",
         /// The user asked for it (Ctrl-C, a message on the interlock channel).
         User = 9 => "user",
+        /// A real-time process saw the supervisor's heartbeat stop (or got its death signal).
+        SupervisorLost = 10 => "supervisor-lost",
     }
 }
 
@@ -495,12 +510,12 @@ code_enum! {
 // Sizes fixed at compile time: PAYLOADS.md and every outside reader depend on them.
 const _: () = assert!(size_of::<SensorsV1>() == 136);
 const _: () = assert!(size_of::<CommandsV1>() == 144);
-const _: () = assert!(size_of::<StatusV1>() == 120);
+const _: () = assert!(size_of::<StatusV2>() == 160);
 const _: () = assert!(size_of::<InterlockV1>() == 64);
 const _: () = assert!(size_of::<TelemetryV1>() == 24 + 8 * TELEMETRY_MAX_SIGNALS);
 const _: () = assert!(core::mem::align_of::<SensorsV1>() == 8);
 const _: () = assert!(core::mem::align_of::<CommandsV1>() == 8);
-const _: () = assert!(core::mem::align_of::<StatusV1>() == 8);
+const _: () = assert!(core::mem::align_of::<StatusV2>() == 8);
 const _: () = assert!(core::mem::align_of::<InterlockV1>() == 8);
 const _: () = assert!(core::mem::align_of::<TelemetryV1>() == 8);
 
@@ -527,7 +542,7 @@ mod tests {
     fn fields_tile_each_payload_without_padding() {
         check_tiling::<SensorsV1>();
         check_tiling::<CommandsV1>();
-        check_tiling::<StatusV1>();
+        check_tiling::<StatusV2>();
         check_tiling::<InterlockV1>();
         check_tiling::<TelemetryV1>();
     }
@@ -536,14 +551,20 @@ mod tests {
         // SAFETY: `type_name` is `unsafe` only because implementors promise a layout; reading it is safe.
         let iox = unsafe { <T as ZeroCopySend>::type_name() };
         assert_eq!(iox, T::TYPE_NAME);
-        assert!(iox.starts_with("eha::") && iox.ends_with("V1"), "{iox}");
+        let version = iox.rsplit_once('V').map(|(_, v)| v).unwrap_or("");
+        assert!(
+            iox.starts_with("eha::")
+                && !version.is_empty()
+                && version.bytes().all(|b| b.is_ascii_digit()),
+            "{iox}"
+        );
     }
 
     #[test]
     fn iceoryx2_sees_the_versioned_type_names() {
         check_type_name::<SensorsV1>();
         check_type_name::<CommandsV1>();
-        check_type_name::<StatusV1>();
+        check_type_name::<StatusV2>();
         check_type_name::<InterlockV1>();
         check_type_name::<TelemetryV1>();
     }
@@ -593,7 +614,7 @@ mod tests {
         let doc = include_str!("../../PAYLOADS.md");
         check_doc::<SensorsV1>(doc);
         check_doc::<CommandsV1>(doc);
-        check_doc::<StatusV1>(doc);
+        check_doc::<StatusV2>(doc);
         check_doc::<InterlockV1>(doc);
         check_doc::<TelemetryV1>(doc);
         for (m, bits) in [

@@ -77,6 +77,9 @@ pub struct Scenario {
     pub timing: Timing,
     #[serde(default)]
     pub expect: Expect,
+    /// The interlock policy (thresholds per layer, grace period, re-arm, scenario resets).
+    #[serde(default)]
+    pub interlock: super::interlock::InterlockPolicy,
 }
 
 fn default_seed() -> u64 {
@@ -560,6 +563,18 @@ impl Scenario {
                     "expect.trip_layer",
                     format!("'{l}' (valid: {})", LAYERS.join(", ")),
                 ));
+            }
+        }
+        self.interlock.validate(self.duration_s).map_err(|e| {
+            field(
+                format!("interlock.{}", e.field),
+                format!("{}: out of range (valid {} to {})", e.value, e.lo, e.hi),
+            )
+        })?;
+        for (i, f) in self.faults.iter().enumerate() {
+            if let Some(k) = super::process_faults::ProcessFaultKind::from_name(&f.kind) {
+                k.check_magnitude(f.magnitude)
+                    .map_err(|e| field(format!("faults[{i}].magnitude"), e))?;
             }
         }
         if let Some(p) = &self.timing.plant_stall_policy {

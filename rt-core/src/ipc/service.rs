@@ -9,7 +9,7 @@ use super::error::IpcError;
 use super::node::RunNode;
 use crate::contract::channels::{Channel, RunId};
 use crate::contract::payloads::{
-    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV1, TelemetryV1,
+    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV1,
 };
 
 /// An opened publish-subscribe service carrying `T`.
@@ -61,8 +61,8 @@ pub fn open_service<T: Payload>(
 pub struct RunServices {
     pub sensors: Service<SensorsV1>,
     pub commands: Service<CommandsV1>,
-    pub status_plant: Service<StatusV1>,
-    pub status_control: Service<StatusV1>,
+    pub status_plant: Service<StatusV2>,
+    pub status_control: Service<StatusV2>,
     pub interlock: Service<InterlockV1>,
     pub telemetry: Service<TelemetryV1>,
 }

@@ -15,7 +15,7 @@ use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    InterlockV1, ProcessState, StatusV1, SupervisorCommand, TelemetryV1,
+    InterlockV1, ProcessState, StatusV2, SupervisorCommand, TelemetryV1,
 };
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
 use rt_core::contract::scenario::Scenario;
@@ -262,10 +262,10 @@ pub fn run(args: &RunArgs) -> CliResult {
         .publisher::<InterlockV1>(Channel::Interlock)
         .map_err(|e| CliError::infra(e.to_string()))?;
     let mut status_plant = node
-        .subscriber::<StatusV1>(Channel::StatusPlant)
+        .subscriber::<StatusV2>(Channel::StatusPlant)
         .map_err(|e| CliError::infra(e.to_string()))?;
     let mut status_control = node
-        .subscriber::<StatusV1>(Channel::StatusControl)
+        .subscriber::<StatusV2>(Channel::StatusControl)
         .map_err(|e| CliError::infra(e.to_string()))?;
     // The relay for monitors (DESIGN.md section 3): whatever comes and goes attaches here, never to the
     // real-time processes' publishers.
@@ -315,7 +315,7 @@ pub fn run(args: &RunArgs) -> CliResult {
         let p = status_plant.latest().ok().flatten();
         let c = status_control.latest().ok().flatten();
         let ready =
-            |s: Option<StatusV1>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
+            |s: Option<StatusV2>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
         if ready(p) && ready(c) {
             break;
         }
@@ -535,7 +535,7 @@ fn loop_histograms(dir: &Path, who: &str) -> serde_json::Value {
         .unwrap_or(serde_json::Value::Null)
 }
 
-fn status_json(s: &StatusV1, exit: &str) -> serde_json::Value {
+fn status_json(s: &StatusV2, exit: &str) -> serde_json::Value {
     serde_json::json!({
         "exit": exit,
         "heartbeat": s.heartbeat,

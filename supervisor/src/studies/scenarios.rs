@@ -47,9 +47,18 @@ pub const BUILTINS: &[(&str, &str)] = &[
 /// The scenario run when none is given.
 pub const DEFAULT_SCENARIO: &str = "paper-case";
 
-/// Every fault kind a scenario may name: the plant's physical and sensor faults.
+/// Every fault kind a scenario may name: the plant's physical and sensor faults, then the process, timing
+/// and command faults (`rt_core::contract::process_faults`).
 pub fn fault_kinds() -> Vec<&'static str> {
-    PlantFault::ALL.iter().map(|f| f.name()).collect()
+    PlantFault::ALL
+        .iter()
+        .map(|f| f.name())
+        .chain(
+            rt_core::contract::process_faults::ProcessFaultKind::ALL
+                .iter()
+                .map(|k| k.name()),
+        )
+        .collect()
 }
 
 /// A scenario ready to run: validated, with the plant's and the controller's parameter sets resolved.
