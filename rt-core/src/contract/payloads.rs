@@ -268,6 +268,8 @@ payload! {
         pub trip_tick: u64,
         /// Heap allocations made by the loop thread since the loop started (0 in a nominal run).
         pub loop_allocs: u64,
+        /// Wake-up latency of the newest tick (release -> wake), ns: the lateness a trip records.
+        pub wake_latency_ns_last: u64,
         /// The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
         pub safe_reason: u32,
         /// The newest interlock `reset_seq` the process applied (low 32 bits).
@@ -352,6 +354,390 @@ impl TelemetryV1 {
     }
 }
 
+payload! {
+    /// `eha/<run>/telemetry`, supervisor -> any subscriber (`eha top`, `iox2`, user programs), 1 kHz: the
+    /// signals of [`TelemetryV1`] (true plant state and controller internals from the records the supervisor
+    /// drains), plus what a monitor needs to show the run's health without touching the real-time
+    /// processes' own publishers: the supervisor's interlock word and, per loop, the counters and timing
+    /// figures of the processes' statuses as the supervisor received them, with execution-time percentiles
+    /// the supervisor computes from those status samples (one status per 10 base ticks: the percentiles are
+    /// of sampled ticks, not of every tick; the `*_max` figures are the processes' own, over every tick).
+    type_name = "eha::TelemetryV2";
+    pub struct TelemetryV2 {
+        /// Logical tick of the newest record relayed.
+        pub tick: u64,
+        /// When the supervisor wrote this sample, CLOCK_MONOTONIC ns.
+        pub publish_ns: u64,
+        /// Base period of the run, ns (simulated time of `tick` = `tick * period_ns`).
+        pub period_ns: u64,
+        /// Ticks the scenario runs (0 when unknown).
+        pub ticks_total: u64,
+        /// Version of the signal names table (which signal is at which index).
+        pub names_version: u32,
+        /// Number of valid entries in `values` (at most [`TELEMETRY_MAX_SIGNALS`]).
+        pub count: u32,
+        /// The supervisor's interlock: 1 = latched; any other value: not latched.
+        pub interlock_latched: u32,
+        /// [`InterlockReason`] as u32; 0 when not latched.
+        pub interlock_reason: u32,
+        /// [`InterlockLayer`] as u32; 0 when not latched.
+        pub interlock_layer: u32,
+        /// [`SupervisorCommand`] as u32 (0 wait, 1 run, 2 stop).
+        pub interlock_command: u32,
+        /// Fault tick of the latched trip; 0 when not latched.
+        pub interlock_fault_tick: u64,
+        /// Trip tick of the latched trip; 0 when not latched.
+        pub interlock_trip_tick: u64,
+        /// Resets of the interlock so far.
+        pub interlock_reset_seq: u64,
+        /// Plant: Process id of the process (from its status); 0 before its first status.
+        pub plant_process_id: u32,
+        /// Plant: [`ProcessState`] as u32 from its newest status; 0 before the first.
+        pub plant_state: u32,
+        /// Plant: The process's heartbeat in its newest status.
+        pub plant_heartbeat: u64,
+        /// Plant: The newest tick the process reported running (its newest status).
+        pub plant_status_tick: u64,
+        /// Plant: Distinct status samples the relay received (its heartbeat changed): the sample count behind the `exec_*` percentiles.
+        pub plant_status_samples: u64,
+        /// Plant: Ticks whose execution ran past the next release (total since the process started).
+        pub plant_overruns: u64,
+        /// Plant: Deadline misses in a row up to the newest tick.
+        pub plant_miss_run: u64,
+        /// Plant: Plant: ticks whose due command was late (an older one was held). Controller: 0.
+        pub plant_late_commands: u64,
+        /// Plant: Controller: samples not answered. Plant: 0.
+        pub plant_skips: u64,
+        /// Plant: Wake-ups a period or more late (host stalls).
+        pub plant_stalls: u64,
+        /// Plant: Sum of the stalls' lengths, ns.
+        pub plant_stall_ns_total: u64,
+        /// Plant: Records the process's ring could not take (0 in a nominal run).
+        pub plant_records_dropped: u64,
+        /// Plant: Heap allocations by the loop thread since the loop started.
+        pub plant_loop_allocs: u64,
+        /// Plant: Execution time of one tick as the newest status reports it, ns (0: not reported).
+        pub plant_exec_ns_last: u64,
+        /// Plant: Longest execution time of any tick so far as the process reports it, ns (0: not reported).
+        pub plant_exec_ns_max: u64,
+        /// Plant: Longest wake-up latency (release -> wake) of any tick so far, ns, as the process reports it.
+        pub plant_wake_latency_ns_max: u64,
+        /// Plant: Status samples with a nonzero `exec_ns_last` in the last second (the window of the `exec_1s_*` figures).
+        pub plant_exec_1s_samples: u64,
+        /// Plant: Median of `exec_ns_last` over the status samples of the last second, ns (0 without samples).
+        pub plant_exec_1s_p50_ns: u64,
+        /// Plant: 99th percentile of the same, ns.
+        pub plant_exec_1s_p99_ns: u64,
+        /// Plant: 99.9th percentile of the same, ns.
+        pub plant_exec_1s_p999_ns: u64,
+        /// Plant: Largest of the same, ns.
+        pub plant_exec_1s_max_ns: u64,
+        /// Plant: Median of `exec_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        pub plant_exec_all_p50_ns: u64,
+        /// Plant: 99th percentile of the same, ns.
+        pub plant_exec_all_p99_ns: u64,
+        /// Plant: 99.9th percentile of the same, ns.
+        pub plant_exec_all_p999_ns: u64,
+        /// Plant: The process's latched fault code, 0 = none.
+        pub plant_fault_code: u32,
+        /// Plant: The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
+        pub plant_safe_reason: u32,
+        /// Controller: Process id of the process (from its status); 0 before its first status.
+        pub control_process_id: u32,
+        /// Controller: [`ProcessState`] as u32 from its newest status; 0 before the first.
+        pub control_state: u32,
+        /// Controller: The process's heartbeat in its newest status.
+        pub control_heartbeat: u64,
+        /// Controller: The newest tick the process reported running (its newest status).
+        pub control_status_tick: u64,
+        /// Controller: Distinct status samples the relay received (its heartbeat changed): the sample count behind the `exec_*` percentiles.
+        pub control_status_samples: u64,
+        /// Controller: Ticks whose execution ran past the next release (total since the process started).
+        pub control_overruns: u64,
+        /// Controller: Deadline misses in a row up to the newest tick.
+        pub control_miss_run: u64,
+        /// Controller: Plant: ticks whose due command was late (an older one was held). Controller: 0.
+        pub control_late_commands: u64,
+        /// Controller: Controller: samples not answered. Plant: 0.
+        pub control_skips: u64,
+        /// Controller: Wake-ups a period or more late (host stalls).
+        pub control_stalls: u64,
+        /// Controller: Sum of the stalls' lengths, ns.
+        pub control_stall_ns_total: u64,
+        /// Controller: Records the process's ring could not take (0 in a nominal run).
+        pub control_records_dropped: u64,
+        /// Controller: Heap allocations by the loop thread since the loop started.
+        pub control_loop_allocs: u64,
+        /// Controller: Execution time of one tick as the newest status reports it, ns (0: not reported).
+        pub control_exec_ns_last: u64,
+        /// Controller: Longest execution time of any tick so far as the process reports it, ns (0: not reported).
+        pub control_exec_ns_max: u64,
+        /// Controller: Longest wake-up latency (release -> wake) of any tick so far, ns, as the process reports it.
+        pub control_wake_latency_ns_max: u64,
+        /// Controller: Status samples with a nonzero `exec_ns_last` in the last second (the window of the `exec_1s_*` figures).
+        pub control_exec_1s_samples: u64,
+        /// Controller: Median of `exec_ns_last` over the status samples of the last second, ns (0 without samples).
+        pub control_exec_1s_p50_ns: u64,
+        /// Controller: 99th percentile of the same, ns.
+        pub control_exec_1s_p99_ns: u64,
+        /// Controller: 99.9th percentile of the same, ns.
+        pub control_exec_1s_p999_ns: u64,
+        /// Controller: Largest of the same, ns.
+        pub control_exec_1s_max_ns: u64,
+        /// Controller: Median of `exec_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        pub control_exec_all_p50_ns: u64,
+        /// Controller: 99th percentile of the same, ns.
+        pub control_exec_all_p99_ns: u64,
+        /// Controller: 99.9th percentile of the same, ns.
+        pub control_exec_all_p999_ns: u64,
+        /// Controller: The process's latched fault code, 0 = none.
+        pub control_fault_code: u32,
+        /// Controller: The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
+        pub control_safe_reason: u32,
+        /// Signal values in SI units as the names table says (as [`TelemetryV1::values`]).
+        pub values: [f64; 64],
+    }
+}
+
+/// One loop's figures in a [`TelemetryV2`] (the `plant_*` or `control_*` fields), as a plain struct.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LoopFigures {
+    pub process_id: u32,
+    pub state: u32,
+    pub heartbeat: u64,
+    pub status_tick: u64,
+    pub status_samples: u64,
+    pub overruns: u64,
+    pub miss_run: u64,
+    pub late_commands: u64,
+    pub skips: u64,
+    pub stalls: u64,
+    pub stall_ns_total: u64,
+    pub records_dropped: u64,
+    pub loop_allocs: u64,
+    pub exec_ns_last: u64,
+    pub exec_ns_max: u64,
+    pub wake_latency_ns_max: u64,
+    pub exec_1s_samples: u64,
+    pub exec_1s_p50_ns: u64,
+    pub exec_1s_p99_ns: u64,
+    pub exec_1s_p999_ns: u64,
+    pub exec_1s_max_ns: u64,
+    pub exec_all_p50_ns: u64,
+    pub exec_all_p99_ns: u64,
+    pub exec_all_p999_ns: u64,
+    pub fault_code: u32,
+    pub safe_reason: u32,
+}
+
+impl Default for TelemetryV2 {
+    fn default() -> Self {
+        TelemetryV2 {
+            tick: 0,
+            publish_ns: 0,
+            period_ns: 0,
+            ticks_total: 0,
+            names_version: 0,
+            count: 0,
+            interlock_latched: 0,
+            interlock_reason: 0,
+            interlock_layer: 0,
+            interlock_command: 0,
+            interlock_fault_tick: 0,
+            interlock_trip_tick: 0,
+            interlock_reset_seq: 0,
+            plant_process_id: 0,
+            plant_state: 0,
+            plant_heartbeat: 0,
+            plant_status_tick: 0,
+            plant_status_samples: 0,
+            plant_overruns: 0,
+            plant_miss_run: 0,
+            plant_late_commands: 0,
+            plant_skips: 0,
+            plant_stalls: 0,
+            plant_stall_ns_total: 0,
+            plant_records_dropped: 0,
+            plant_loop_allocs: 0,
+            plant_exec_ns_last: 0,
+            plant_exec_ns_max: 0,
+            plant_wake_latency_ns_max: 0,
+            plant_exec_1s_samples: 0,
+            plant_exec_1s_p50_ns: 0,
+            plant_exec_1s_p99_ns: 0,
+            plant_exec_1s_p999_ns: 0,
+            plant_exec_1s_max_ns: 0,
+            plant_exec_all_p50_ns: 0,
+            plant_exec_all_p99_ns: 0,
+            plant_exec_all_p999_ns: 0,
+            plant_fault_code: 0,
+            plant_safe_reason: 0,
+            control_process_id: 0,
+            control_state: 0,
+            control_heartbeat: 0,
+            control_status_tick: 0,
+            control_status_samples: 0,
+            control_overruns: 0,
+            control_miss_run: 0,
+            control_late_commands: 0,
+            control_skips: 0,
+            control_stalls: 0,
+            control_stall_ns_total: 0,
+            control_records_dropped: 0,
+            control_loop_allocs: 0,
+            control_exec_ns_last: 0,
+            control_exec_ns_max: 0,
+            control_wake_latency_ns_max: 0,
+            control_exec_1s_samples: 0,
+            control_exec_1s_p50_ns: 0,
+            control_exec_1s_p99_ns: 0,
+            control_exec_1s_p999_ns: 0,
+            control_exec_1s_max_ns: 0,
+            control_exec_all_p50_ns: 0,
+            control_exec_all_p99_ns: 0,
+            control_exec_all_p999_ns: 0,
+            control_fault_code: 0,
+            control_safe_reason: 0,
+        }
+    }
+}
+
+impl TelemetryV2 {
+    /// The valid signals, `values[..count]` (count clamped to the array).
+    pub fn signals(&self) -> &[f64] {
+        &self.values[..(self.count as usize).min(TELEMETRY_MAX_SIGNALS)]
+    }
+
+    /// True only for the exact value 1 (see the field).
+    pub fn is_latched(&self) -> bool {
+        self.interlock_latched == 1
+    }
+
+    /// The figures of `role`'s loop.
+    pub fn loop_figures(&self, role: ProcessRole) -> LoopFigures {
+        match role {
+            ProcessRole::Plant => LoopFigures {
+                process_id: self.plant_process_id,
+                state: self.plant_state,
+                heartbeat: self.plant_heartbeat,
+                status_tick: self.plant_status_tick,
+                status_samples: self.plant_status_samples,
+                overruns: self.plant_overruns,
+                miss_run: self.plant_miss_run,
+                late_commands: self.plant_late_commands,
+                skips: self.plant_skips,
+                stalls: self.plant_stalls,
+                stall_ns_total: self.plant_stall_ns_total,
+                records_dropped: self.plant_records_dropped,
+                loop_allocs: self.plant_loop_allocs,
+                exec_ns_last: self.plant_exec_ns_last,
+                exec_ns_max: self.plant_exec_ns_max,
+                wake_latency_ns_max: self.plant_wake_latency_ns_max,
+                exec_1s_samples: self.plant_exec_1s_samples,
+                exec_1s_p50_ns: self.plant_exec_1s_p50_ns,
+                exec_1s_p99_ns: self.plant_exec_1s_p99_ns,
+                exec_1s_p999_ns: self.plant_exec_1s_p999_ns,
+                exec_1s_max_ns: self.plant_exec_1s_max_ns,
+                exec_all_p50_ns: self.plant_exec_all_p50_ns,
+                exec_all_p99_ns: self.plant_exec_all_p99_ns,
+                exec_all_p999_ns: self.plant_exec_all_p999_ns,
+                fault_code: self.plant_fault_code,
+                safe_reason: self.plant_safe_reason,
+            },
+            ProcessRole::Control => LoopFigures {
+                process_id: self.control_process_id,
+                state: self.control_state,
+                heartbeat: self.control_heartbeat,
+                status_tick: self.control_status_tick,
+                status_samples: self.control_status_samples,
+                overruns: self.control_overruns,
+                miss_run: self.control_miss_run,
+                late_commands: self.control_late_commands,
+                skips: self.control_skips,
+                stalls: self.control_stalls,
+                stall_ns_total: self.control_stall_ns_total,
+                records_dropped: self.control_records_dropped,
+                loop_allocs: self.control_loop_allocs,
+                exec_ns_last: self.control_exec_ns_last,
+                exec_ns_max: self.control_exec_ns_max,
+                wake_latency_ns_max: self.control_wake_latency_ns_max,
+                exec_1s_samples: self.control_exec_1s_samples,
+                exec_1s_p50_ns: self.control_exec_1s_p50_ns,
+                exec_1s_p99_ns: self.control_exec_1s_p99_ns,
+                exec_1s_p999_ns: self.control_exec_1s_p999_ns,
+                exec_1s_max_ns: self.control_exec_1s_max_ns,
+                exec_all_p50_ns: self.control_exec_all_p50_ns,
+                exec_all_p99_ns: self.control_exec_all_p99_ns,
+                exec_all_p999_ns: self.control_exec_all_p999_ns,
+                fault_code: self.control_fault_code,
+                safe_reason: self.control_safe_reason,
+            },
+        }
+    }
+
+    /// Writes the figures of `role`'s loop.
+    pub fn set_loop(&mut self, role: ProcessRole, f: &LoopFigures) {
+        match role {
+            ProcessRole::Plant => {
+                self.plant_process_id = f.process_id;
+                self.plant_state = f.state;
+                self.plant_heartbeat = f.heartbeat;
+                self.plant_status_tick = f.status_tick;
+                self.plant_status_samples = f.status_samples;
+                self.plant_overruns = f.overruns;
+                self.plant_miss_run = f.miss_run;
+                self.plant_late_commands = f.late_commands;
+                self.plant_skips = f.skips;
+                self.plant_stalls = f.stalls;
+                self.plant_stall_ns_total = f.stall_ns_total;
+                self.plant_records_dropped = f.records_dropped;
+                self.plant_loop_allocs = f.loop_allocs;
+                self.plant_exec_ns_last = f.exec_ns_last;
+                self.plant_exec_ns_max = f.exec_ns_max;
+                self.plant_wake_latency_ns_max = f.wake_latency_ns_max;
+                self.plant_exec_1s_samples = f.exec_1s_samples;
+                self.plant_exec_1s_p50_ns = f.exec_1s_p50_ns;
+                self.plant_exec_1s_p99_ns = f.exec_1s_p99_ns;
+                self.plant_exec_1s_p999_ns = f.exec_1s_p999_ns;
+                self.plant_exec_1s_max_ns = f.exec_1s_max_ns;
+                self.plant_exec_all_p50_ns = f.exec_all_p50_ns;
+                self.plant_exec_all_p99_ns = f.exec_all_p99_ns;
+                self.plant_exec_all_p999_ns = f.exec_all_p999_ns;
+                self.plant_fault_code = f.fault_code;
+                self.plant_safe_reason = f.safe_reason;
+            }
+            ProcessRole::Control => {
+                self.control_process_id = f.process_id;
+                self.control_state = f.state;
+                self.control_heartbeat = f.heartbeat;
+                self.control_status_tick = f.status_tick;
+                self.control_status_samples = f.status_samples;
+                self.control_overruns = f.overruns;
+                self.control_miss_run = f.miss_run;
+                self.control_late_commands = f.late_commands;
+                self.control_skips = f.skips;
+                self.control_stalls = f.stalls;
+                self.control_stall_ns_total = f.stall_ns_total;
+                self.control_records_dropped = f.records_dropped;
+                self.control_loop_allocs = f.loop_allocs;
+                self.control_exec_ns_last = f.exec_ns_last;
+                self.control_exec_ns_max = f.exec_ns_max;
+                self.control_wake_latency_ns_max = f.wake_latency_ns_max;
+                self.control_exec_1s_samples = f.exec_1s_samples;
+                self.control_exec_1s_p50_ns = f.exec_1s_p50_ns;
+                self.control_exec_1s_p99_ns = f.exec_1s_p99_ns;
+                self.control_exec_1s_p999_ns = f.exec_1s_p999_ns;
+                self.control_exec_1s_max_ns = f.exec_1s_max_ns;
+                self.control_exec_all_p50_ns = f.exec_all_p50_ns;
+                self.control_exec_all_p99_ns = f.exec_all_p99_ns;
+                self.control_exec_all_p999_ns = f.exec_all_p999_ns;
+                self.control_fault_code = f.fault_code;
+                self.control_safe_reason = f.safe_reason;
+            }
+        }
+    }
+}
+
 impl Ticked for SensorsV1 {
     fn tick(&self) -> u64 {
         self.tick
@@ -368,6 +754,11 @@ impl Ticked for StatusV2 {
     }
 }
 impl Ticked for TelemetryV1 {
+    fn tick(&self) -> u64 {
+        self.tick
+    }
+}
+impl Ticked for TelemetryV2 {
     fn tick(&self) -> u64 {
         self.tick
     }
@@ -510,7 +901,7 @@ code_enum! {
 // Sizes fixed at compile time: PAYLOADS.md and every outside reader depend on them.
 const _: () = assert!(size_of::<SensorsV1>() == 136);
 const _: () = assert!(size_of::<CommandsV1>() == 144);
-const _: () = assert!(size_of::<StatusV2>() == 160);
+const _: () = assert!(size_of::<StatusV2>() == 168);
 const _: () = assert!(size_of::<InterlockV1>() == 64);
 const _: () = assert!(size_of::<TelemetryV1>() == 24 + 8 * TELEMETRY_MAX_SIGNALS);
 const _: () = assert!(core::mem::align_of::<SensorsV1>() == 8);
@@ -518,6 +909,8 @@ const _: () = assert!(core::mem::align_of::<CommandsV1>() == 8);
 const _: () = assert!(core::mem::align_of::<StatusV2>() == 8);
 const _: () = assert!(core::mem::align_of::<InterlockV1>() == 8);
 const _: () = assert!(core::mem::align_of::<TelemetryV1>() == 8);
+const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 200 + 8 * TELEMETRY_MAX_SIGNALS);
+const _: () = assert!(core::mem::align_of::<TelemetryV2>() == 8);
 
 #[cfg(test)]
 mod tests {
@@ -545,6 +938,7 @@ mod tests {
         check_tiling::<StatusV2>();
         check_tiling::<InterlockV1>();
         check_tiling::<TelemetryV1>();
+        check_tiling::<TelemetryV2>();
     }
 
     fn check_type_name<T: Payload>() {
@@ -567,6 +961,7 @@ mod tests {
         check_type_name::<StatusV2>();
         check_type_name::<InterlockV1>();
         check_type_name::<TelemetryV1>();
+        check_type_name::<TelemetryV2>();
     }
 
     /// The rows of PAYLOADS.md's table for `type_name`: (offset, field, type).
@@ -617,6 +1012,7 @@ mod tests {
         check_doc::<StatusV2>(doc);
         check_doc::<InterlockV1>(doc);
         check_doc::<TelemetryV1>(doc);
+        check_doc::<TelemetryV2>(doc);
         for (m, bits) in [
             (
                 "plant_flags",
@@ -712,5 +1108,30 @@ mod tests {
         assert_eq!(t.signals(), &[0.0, 0.0, 7.5]);
         t.count = 1000; // a foreign writer's bad count
         assert_eq!(t.signals().len(), TELEMETRY_MAX_SIGNALS);
+        let mut t = TelemetryV2::default();
+        assert!(t.signals().is_empty() && !t.is_latched());
+        t.count = 1000;
+        assert_eq!(t.signals().len(), TELEMETRY_MAX_SIGNALS);
+    }
+
+    #[test]
+    fn telemetry_v2_loop_figures_round_trip_per_role() {
+        let mut t = TelemetryV2::default();
+        let p = LoopFigures {
+            heartbeat: 7,
+            exec_1s_p999_ns: 1234,
+            safe_reason: 3,
+            ..LoopFigures::default()
+        };
+        let c = LoopFigures {
+            skips: 5,
+            process_id: 42,
+            ..LoopFigures::default()
+        };
+        t.set_loop(ProcessRole::Plant, &p);
+        t.set_loop(ProcessRole::Control, &c);
+        assert_eq!(t.loop_figures(ProcessRole::Plant), p);
+        assert_eq!(t.loop_figures(ProcessRole::Control), c);
+        assert_eq!((t.plant_exec_1s_p999_ns, t.control_skips), (1234, 5));
     }
 }
