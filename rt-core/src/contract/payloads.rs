@@ -598,6 +598,7 @@ impl Default for TelemetryV2 {
             control_exec_all_p999_ns: 0,
             control_fault_code: 0,
             control_safe_reason: 0,
+            values: [0.0; TELEMETRY_MAX_SIGNALS],
         }
     }
 }
@@ -909,7 +910,7 @@ const _: () = assert!(core::mem::align_of::<CommandsV1>() == 8);
 const _: () = assert!(core::mem::align_of::<StatusV2>() == 8);
 const _: () = assert!(core::mem::align_of::<InterlockV1>() == 8);
 const _: () = assert!(core::mem::align_of::<TelemetryV1>() == 8);
-const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 200 + 8 * TELEMETRY_MAX_SIGNALS);
+const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 192 + 8 * TELEMETRY_MAX_SIGNALS);
 const _: () = assert!(core::mem::align_of::<TelemetryV2>() == 8);
 
 #[cfg(test)]
