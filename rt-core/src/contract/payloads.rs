@@ -358,10 +358,11 @@ payload! {
     /// `eha/<run>/telemetry`, supervisor -> any subscriber (`eha top`, `iox2`, user programs), 1 kHz: the
     /// signals of [`TelemetryV1`] (true plant state and controller internals from the records the supervisor
     /// drains), plus what a monitor needs to show the run's health without touching the real-time
-    /// processes' own publishers: the supervisor's interlock word and, per loop, the counters and timing
-    /// figures of the processes' statuses as the supervisor received them, with execution-time percentiles
-    /// the supervisor computes from those status samples (one status per 10 base ticks: the percentiles are
-    /// of sampled ticks, not of every tick; the `*_max` figures are the processes' own, over every tick).
+    /// processes' own publishers: the supervisor's interlock word and, per loop (`plant_*`, `control_*`),
+    /// the counters and timing figures of the processes' statuses as the supervisor received them, with
+    /// wake-up latency and execution time percentiles the supervisor computes from those status samples.
+    /// A process publishes one status per 10 base ticks, so the percentiles are of *sampled* ticks (the tick
+    /// each status reports), not of every tick; the `*_max` figures are the processes' own, over every tick.
     type_name = "eha::TelemetryV2";
     pub struct TelemetryV2 {
         /// Logical tick of the newest record relayed.
@@ -390,15 +391,15 @@ payload! {
         pub interlock_trip_tick: u64,
         /// Resets of the interlock so far.
         pub interlock_reset_seq: u64,
-        /// Plant: Process id of the process (from its status); 0 before its first status.
+        /// Plant: Process id (from its status); 0 before its first status.
         pub plant_process_id: u32,
-        /// Plant: [`ProcessState`] as u32 from its newest status; 0 before the first.
+        /// Plant: [`ProcessState`] as u32 of its newest status; 0 before the first.
         pub plant_state: u32,
-        /// Plant: The process's heartbeat in its newest status.
+        /// Plant: Heartbeat of its newest status.
         pub plant_heartbeat: u64,
-        /// Plant: The newest tick the process reported running (its newest status).
+        /// Plant: Newest tick it reported running.
         pub plant_status_tick: u64,
-        /// Plant: Distinct status samples the relay received (its heartbeat changed): the sample count behind the `exec_*` percentiles.
+        /// Plant: Distinct status samples the relay received (the heartbeat changed) since it started.
         pub plant_status_samples: u64,
         /// Plant: Ticks whose execution ran past the next release (total since the process started).
         pub plant_overruns: u64,
@@ -412,19 +413,37 @@ payload! {
         pub plant_stalls: u64,
         /// Plant: Sum of the stalls' lengths, ns.
         pub plant_stall_ns_total: u64,
-        /// Plant: Records the process's ring could not take (0 in a nominal run).
+        /// Plant: Records its ring could not take (0 in a nominal run).
         pub plant_records_dropped: u64,
-        /// Plant: Heap allocations by the loop thread since the loop started.
+        /// Plant: Heap allocations by its loop thread since the loop started.
         pub plant_loop_allocs: u64,
-        /// Plant: Execution time of one tick as the newest status reports it, ns (0: not reported).
+        /// Plant: Wake-up latency of the tick its newest status reports, ns.
+        pub plant_wake_ns_last: u64,
+        /// Plant: Longest wake-up latency of any tick so far, ns, as the process reports it.
+        pub plant_wake_ns_max: u64,
+        /// Plant: Status samples in the last second (the window of the `wake_1s_*` figures).
+        pub plant_wake_1s_samples: u64,
+        /// Plant: Median of `wake_ns_last` over the status samples of the last second, ns (0 without samples).
+        pub plant_wake_1s_p50_ns: u64,
+        /// Plant: 99th percentile of the same, ns.
+        pub plant_wake_1s_p99_ns: u64,
+        /// Plant: 99.9th percentile of the same, ns.
+        pub plant_wake_1s_p999_ns: u64,
+        /// Plant: Largest of the same, ns.
+        pub plant_wake_1s_max_ns: u64,
+        /// Plant: Median of `wake_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        pub plant_wake_all_p50_ns: u64,
+        /// Plant: 99th percentile of the same, ns.
+        pub plant_wake_all_p99_ns: u64,
+        /// Plant: 99.9th percentile of the same, ns.
+        pub plant_wake_all_p999_ns: u64,
+        /// Plant: Execution time of the tick its newest status reports, ns (0: not reported).
         pub plant_exec_ns_last: u64,
-        /// Plant: Longest execution time of any tick so far as the process reports it, ns (0: not reported).
+        /// Plant: Longest execution time of any tick so far, ns, as the process reports it (0: not reported).
         pub plant_exec_ns_max: u64,
-        /// Plant: Longest wake-up latency (release -> wake) of any tick so far, ns, as the process reports it.
-        pub plant_wake_latency_ns_max: u64,
-        /// Plant: Status samples with a nonzero `exec_ns_last` in the last second (the window of the `exec_1s_*` figures).
+        /// Plant: Status samples with a nonzero `exec_ns_last` in the last second.
         pub plant_exec_1s_samples: u64,
-        /// Plant: Median of `exec_ns_last` over the status samples of the last second, ns (0 without samples).
+        /// Plant: Median of those samples' `exec_ns_last`, ns (0 without samples).
         pub plant_exec_1s_p50_ns: u64,
         /// Plant: 99th percentile of the same, ns.
         pub plant_exec_1s_p99_ns: u64,
@@ -432,25 +451,25 @@ payload! {
         pub plant_exec_1s_p999_ns: u64,
         /// Plant: Largest of the same, ns.
         pub plant_exec_1s_max_ns: u64,
-        /// Plant: Median of `exec_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        /// Plant: Median of the nonzero `exec_ns_last` of every status sample since the relay started, ns.
         pub plant_exec_all_p50_ns: u64,
         /// Plant: 99th percentile of the same, ns.
         pub plant_exec_all_p99_ns: u64,
         /// Plant: 99.9th percentile of the same, ns.
         pub plant_exec_all_p999_ns: u64,
-        /// Plant: The process's latched fault code, 0 = none.
+        /// Plant: Its latched fault code, 0 = none.
         pub plant_fault_code: u32,
-        /// Plant: The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
+        /// Plant: Its own latch: [`InterlockReason`] as u32, 0 = not latched.
         pub plant_safe_reason: u32,
-        /// Controller: Process id of the process (from its status); 0 before its first status.
+        /// Controller: Process id (from its status); 0 before its first status.
         pub control_process_id: u32,
-        /// Controller: [`ProcessState`] as u32 from its newest status; 0 before the first.
+        /// Controller: [`ProcessState`] as u32 of its newest status; 0 before the first.
         pub control_state: u32,
-        /// Controller: The process's heartbeat in its newest status.
+        /// Controller: Heartbeat of its newest status.
         pub control_heartbeat: u64,
-        /// Controller: The newest tick the process reported running (its newest status).
+        /// Controller: Newest tick it reported running.
         pub control_status_tick: u64,
-        /// Controller: Distinct status samples the relay received (its heartbeat changed): the sample count behind the `exec_*` percentiles.
+        /// Controller: Distinct status samples the relay received (the heartbeat changed) since it started.
         pub control_status_samples: u64,
         /// Controller: Ticks whose execution ran past the next release (total since the process started).
         pub control_overruns: u64,
@@ -464,19 +483,37 @@ payload! {
         pub control_stalls: u64,
         /// Controller: Sum of the stalls' lengths, ns.
         pub control_stall_ns_total: u64,
-        /// Controller: Records the process's ring could not take (0 in a nominal run).
+        /// Controller: Records its ring could not take (0 in a nominal run).
         pub control_records_dropped: u64,
-        /// Controller: Heap allocations by the loop thread since the loop started.
+        /// Controller: Heap allocations by its loop thread since the loop started.
         pub control_loop_allocs: u64,
-        /// Controller: Execution time of one tick as the newest status reports it, ns (0: not reported).
+        /// Controller: Wake-up latency of the tick its newest status reports, ns.
+        pub control_wake_ns_last: u64,
+        /// Controller: Longest wake-up latency of any tick so far, ns, as the process reports it.
+        pub control_wake_ns_max: u64,
+        /// Controller: Status samples in the last second (the window of the `wake_1s_*` figures).
+        pub control_wake_1s_samples: u64,
+        /// Controller: Median of `wake_ns_last` over the status samples of the last second, ns (0 without samples).
+        pub control_wake_1s_p50_ns: u64,
+        /// Controller: 99th percentile of the same, ns.
+        pub control_wake_1s_p99_ns: u64,
+        /// Controller: 99.9th percentile of the same, ns.
+        pub control_wake_1s_p999_ns: u64,
+        /// Controller: Largest of the same, ns.
+        pub control_wake_1s_max_ns: u64,
+        /// Controller: Median of `wake_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        pub control_wake_all_p50_ns: u64,
+        /// Controller: 99th percentile of the same, ns.
+        pub control_wake_all_p99_ns: u64,
+        /// Controller: 99.9th percentile of the same, ns.
+        pub control_wake_all_p999_ns: u64,
+        /// Controller: Execution time of the tick its newest status reports, ns (0: not reported).
         pub control_exec_ns_last: u64,
-        /// Controller: Longest execution time of any tick so far as the process reports it, ns (0: not reported).
+        /// Controller: Longest execution time of any tick so far, ns, as the process reports it (0: not reported).
         pub control_exec_ns_max: u64,
-        /// Controller: Longest wake-up latency (release -> wake) of any tick so far, ns, as the process reports it.
-        pub control_wake_latency_ns_max: u64,
-        /// Controller: Status samples with a nonzero `exec_ns_last` in the last second (the window of the `exec_1s_*` figures).
+        /// Controller: Status samples with a nonzero `exec_ns_last` in the last second.
         pub control_exec_1s_samples: u64,
-        /// Controller: Median of `exec_ns_last` over the status samples of the last second, ns (0 without samples).
+        /// Controller: Median of those samples' `exec_ns_last`, ns (0 without samples).
         pub control_exec_1s_p50_ns: u64,
         /// Controller: 99th percentile of the same, ns.
         pub control_exec_1s_p99_ns: u64,
@@ -484,22 +521,23 @@ payload! {
         pub control_exec_1s_p999_ns: u64,
         /// Controller: Largest of the same, ns.
         pub control_exec_1s_max_ns: u64,
-        /// Controller: Median of `exec_ns_last` over every status sample since the relay started, ns (3 significant digits).
+        /// Controller: Median of the nonzero `exec_ns_last` of every status sample since the relay started, ns.
         pub control_exec_all_p50_ns: u64,
         /// Controller: 99th percentile of the same, ns.
         pub control_exec_all_p99_ns: u64,
         /// Controller: 99.9th percentile of the same, ns.
         pub control_exec_all_p999_ns: u64,
-        /// Controller: The process's latched fault code, 0 = none.
+        /// Controller: Its latched fault code, 0 = none.
         pub control_fault_code: u32,
-        /// Controller: The process's own latch: [`InterlockReason`] as u32, 0 = not latched.
+        /// Controller: Its own latch: [`InterlockReason`] as u32, 0 = not latched.
         pub control_safe_reason: u32,
         /// Signal values in SI units as the names table says (as [`TelemetryV1::values`]).
         pub values: [f64; 64],
     }
 }
 
-/// One loop's figures in a [`TelemetryV2`] (the `plant_*` or `control_*` fields), as a plain struct.
+/// One loop's figures in a [`TelemetryV2`] (its `plant_*` or `control_*` fields) as a plain struct; the
+/// fields mean what the payload's fields of the same name (after the prefix) mean.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LoopFigures {
     pub process_id: u32,
@@ -515,9 +553,18 @@ pub struct LoopFigures {
     pub stall_ns_total: u64,
     pub records_dropped: u64,
     pub loop_allocs: u64,
+    pub wake_ns_last: u64,
+    pub wake_ns_max: u64,
+    pub wake_1s_samples: u64,
+    pub wake_1s_p50_ns: u64,
+    pub wake_1s_p99_ns: u64,
+    pub wake_1s_p999_ns: u64,
+    pub wake_1s_max_ns: u64,
+    pub wake_all_p50_ns: u64,
+    pub wake_all_p99_ns: u64,
+    pub wake_all_p999_ns: u64,
     pub exec_ns_last: u64,
     pub exec_ns_max: u64,
-    pub wake_latency_ns_max: u64,
     pub exec_1s_samples: u64,
     pub exec_1s_p50_ns: u64,
     pub exec_1s_p99_ns: u64,
@@ -559,9 +606,18 @@ impl Default for TelemetryV2 {
             plant_stall_ns_total: 0,
             plant_records_dropped: 0,
             plant_loop_allocs: 0,
+            plant_wake_ns_last: 0,
+            plant_wake_ns_max: 0,
+            plant_wake_1s_samples: 0,
+            plant_wake_1s_p50_ns: 0,
+            plant_wake_1s_p99_ns: 0,
+            plant_wake_1s_p999_ns: 0,
+            plant_wake_1s_max_ns: 0,
+            plant_wake_all_p50_ns: 0,
+            plant_wake_all_p99_ns: 0,
+            plant_wake_all_p999_ns: 0,
             plant_exec_ns_last: 0,
             plant_exec_ns_max: 0,
-            plant_wake_latency_ns_max: 0,
             plant_exec_1s_samples: 0,
             plant_exec_1s_p50_ns: 0,
             plant_exec_1s_p99_ns: 0,
@@ -585,9 +641,18 @@ impl Default for TelemetryV2 {
             control_stall_ns_total: 0,
             control_records_dropped: 0,
             control_loop_allocs: 0,
+            control_wake_ns_last: 0,
+            control_wake_ns_max: 0,
+            control_wake_1s_samples: 0,
+            control_wake_1s_p50_ns: 0,
+            control_wake_1s_p99_ns: 0,
+            control_wake_1s_p999_ns: 0,
+            control_wake_1s_max_ns: 0,
+            control_wake_all_p50_ns: 0,
+            control_wake_all_p99_ns: 0,
+            control_wake_all_p999_ns: 0,
             control_exec_ns_last: 0,
             control_exec_ns_max: 0,
-            control_wake_latency_ns_max: 0,
             control_exec_1s_samples: 0,
             control_exec_1s_p50_ns: 0,
             control_exec_1s_p99_ns: 0,
@@ -631,9 +696,18 @@ impl TelemetryV2 {
                 stall_ns_total: self.plant_stall_ns_total,
                 records_dropped: self.plant_records_dropped,
                 loop_allocs: self.plant_loop_allocs,
+                wake_ns_last: self.plant_wake_ns_last,
+                wake_ns_max: self.plant_wake_ns_max,
+                wake_1s_samples: self.plant_wake_1s_samples,
+                wake_1s_p50_ns: self.plant_wake_1s_p50_ns,
+                wake_1s_p99_ns: self.plant_wake_1s_p99_ns,
+                wake_1s_p999_ns: self.plant_wake_1s_p999_ns,
+                wake_1s_max_ns: self.plant_wake_1s_max_ns,
+                wake_all_p50_ns: self.plant_wake_all_p50_ns,
+                wake_all_p99_ns: self.plant_wake_all_p99_ns,
+                wake_all_p999_ns: self.plant_wake_all_p999_ns,
                 exec_ns_last: self.plant_exec_ns_last,
                 exec_ns_max: self.plant_exec_ns_max,
-                wake_latency_ns_max: self.plant_wake_latency_ns_max,
                 exec_1s_samples: self.plant_exec_1s_samples,
                 exec_1s_p50_ns: self.plant_exec_1s_p50_ns,
                 exec_1s_p99_ns: self.plant_exec_1s_p99_ns,
@@ -659,9 +733,18 @@ impl TelemetryV2 {
                 stall_ns_total: self.control_stall_ns_total,
                 records_dropped: self.control_records_dropped,
                 loop_allocs: self.control_loop_allocs,
+                wake_ns_last: self.control_wake_ns_last,
+                wake_ns_max: self.control_wake_ns_max,
+                wake_1s_samples: self.control_wake_1s_samples,
+                wake_1s_p50_ns: self.control_wake_1s_p50_ns,
+                wake_1s_p99_ns: self.control_wake_1s_p99_ns,
+                wake_1s_p999_ns: self.control_wake_1s_p999_ns,
+                wake_1s_max_ns: self.control_wake_1s_max_ns,
+                wake_all_p50_ns: self.control_wake_all_p50_ns,
+                wake_all_p99_ns: self.control_wake_all_p99_ns,
+                wake_all_p999_ns: self.control_wake_all_p999_ns,
                 exec_ns_last: self.control_exec_ns_last,
                 exec_ns_max: self.control_exec_ns_max,
-                wake_latency_ns_max: self.control_wake_latency_ns_max,
                 exec_1s_samples: self.control_exec_1s_samples,
                 exec_1s_p50_ns: self.control_exec_1s_p50_ns,
                 exec_1s_p99_ns: self.control_exec_1s_p99_ns,
@@ -693,9 +776,18 @@ impl TelemetryV2 {
                 self.plant_stall_ns_total = f.stall_ns_total;
                 self.plant_records_dropped = f.records_dropped;
                 self.plant_loop_allocs = f.loop_allocs;
+                self.plant_wake_ns_last = f.wake_ns_last;
+                self.plant_wake_ns_max = f.wake_ns_max;
+                self.plant_wake_1s_samples = f.wake_1s_samples;
+                self.plant_wake_1s_p50_ns = f.wake_1s_p50_ns;
+                self.plant_wake_1s_p99_ns = f.wake_1s_p99_ns;
+                self.plant_wake_1s_p999_ns = f.wake_1s_p999_ns;
+                self.plant_wake_1s_max_ns = f.wake_1s_max_ns;
+                self.plant_wake_all_p50_ns = f.wake_all_p50_ns;
+                self.plant_wake_all_p99_ns = f.wake_all_p99_ns;
+                self.plant_wake_all_p999_ns = f.wake_all_p999_ns;
                 self.plant_exec_ns_last = f.exec_ns_last;
                 self.plant_exec_ns_max = f.exec_ns_max;
-                self.plant_wake_latency_ns_max = f.wake_latency_ns_max;
                 self.plant_exec_1s_samples = f.exec_1s_samples;
                 self.plant_exec_1s_p50_ns = f.exec_1s_p50_ns;
                 self.plant_exec_1s_p99_ns = f.exec_1s_p99_ns;
@@ -721,9 +813,18 @@ impl TelemetryV2 {
                 self.control_stall_ns_total = f.stall_ns_total;
                 self.control_records_dropped = f.records_dropped;
                 self.control_loop_allocs = f.loop_allocs;
+                self.control_wake_ns_last = f.wake_ns_last;
+                self.control_wake_ns_max = f.wake_ns_max;
+                self.control_wake_1s_samples = f.wake_1s_samples;
+                self.control_wake_1s_p50_ns = f.wake_1s_p50_ns;
+                self.control_wake_1s_p99_ns = f.wake_1s_p99_ns;
+                self.control_wake_1s_p999_ns = f.wake_1s_p999_ns;
+                self.control_wake_1s_max_ns = f.wake_1s_max_ns;
+                self.control_wake_all_p50_ns = f.wake_all_p50_ns;
+                self.control_wake_all_p99_ns = f.wake_all_p99_ns;
+                self.control_wake_all_p999_ns = f.wake_all_p999_ns;
                 self.control_exec_ns_last = f.exec_ns_last;
                 self.control_exec_ns_max = f.exec_ns_max;
-                self.control_wake_latency_ns_max = f.wake_latency_ns_max;
                 self.control_exec_1s_samples = f.exec_1s_samples;
                 self.control_exec_1s_p50_ns = f.exec_1s_p50_ns;
                 self.control_exec_1s_p99_ns = f.exec_1s_p99_ns;
@@ -910,7 +1011,7 @@ const _: () = assert!(core::mem::align_of::<CommandsV1>() == 8);
 const _: () = assert!(core::mem::align_of::<StatusV2>() == 8);
 const _: () = assert!(core::mem::align_of::<InterlockV1>() == 8);
 const _: () = assert!(core::mem::align_of::<TelemetryV1>() == 8);
-const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 192 + 8 * TELEMETRY_MAX_SIGNALS);
+const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 264 + 8 * TELEMETRY_MAX_SIGNALS);
 const _: () = assert!(core::mem::align_of::<TelemetryV2>() == 8);
 
 #[cfg(test)]
