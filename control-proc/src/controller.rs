@@ -18,7 +18,7 @@ use crate::config::{ControllerConfig, ResolverAngle};
 use crate::current_loop::{isq_voltage_envelope, CurrentLoop};
 use crate::gains::{design, rate_ratio, DesignError, Gains};
 use crate::modulator::Modulator;
-use crate::monitors::{Latched, Monitors};
+use crate::monitors::{FaultCode, Latched, Monitors};
 use crate::nominal::NominalModel;
 use crate::position_loop::{PositionInput, PositionLoop, PositionOutput};
 use crate::signals::{CommandOutput, SensorInput};
@@ -51,6 +51,8 @@ pub enum ControllerError {
     Config(&'static str),
     #[error("operating point: {0} must be a finite number")]
     OperatingPoint(&'static str),
+    #[error("scenario: {0}")]
+    Faults(String),
 }
 
 /// The cascade controller with all its state.
@@ -128,29 +130,103 @@ impl Controller {
             return Err(ControllerError::OperatingPoint(name));
         }
         let mut c = Self::new(nominal, config)?;
-        let theta = c
+        c.apply_trim(op);
+        Ok(c)
+    }
+
+    /// Sets the integrators and the loops' memory so that, at `op` with the set point equal to the angle,
+    /// nothing moves (the trim of [`Controller::trimmed`]). Non-finite values count as 0 (a reading lost:
+    /// the monitors trip on it anyway).
+    fn apply_trim(&mut self, op: &OperatingPoint) {
+        let f = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let nominal = self.nominal;
+        let theta = self
             .position
-            .measured_angle_rad(op.x_jack_m, op.elevator_angle_rad);
-        c.position
-            .trim(op.omega_motor_rad_s, theta, op.p1_pa, op.p2_pa);
-        let isq = op.isq_a.clamp(-nominal.isq_max_a(), nominal.isq_max_a());
+            .measured_angle_rad(f(op.x_jack_m), f(op.elevator_angle_rad));
+        let theta = f(theta);
+        self.position
+            .trim(f(op.omega_motor_rad_s), theta, f(op.p1_pa), f(op.p2_pa));
+        let isq = f(op.isq_a).clamp(-nominal.isq_max_a(), nominal.isq_max_a());
         let kt = nominal.torque_constant_nm_per_a();
-        c.speed.set_integrator(kt * isq);
-        c.current.set_integrators(Dq {
+        self.speed.set_integrator(kt * isq);
+        self.current.set_integrators(Dq {
             d: 0.0,
             q: nominal.ra_ohm * isq,
         });
-        c.isq_ref_a = isq;
-        c.cem_ref_nm = kt * isq;
-        c.pos = PositionOutput {
+        self.isq_ref_a = isq;
+        self.cem_ref_nm = kt * isq;
+        let leak = self
+            .position
+            .leakage_feedforward_m_s(f(op.p1_pa), f(op.p2_pa));
+        self.pos = PositionOutput {
             theta_ref_rad: theta,
             theta_meas_rad: theta,
             x_ref_m: nominal.jack_position_m(theta),
-            xdot_leak_m_s: c.position.leakage_feedforward_m_s(op.p1_pa, op.p2_pa),
-            omega_ref_rad_s: op.omega_motor_rad_s,
+            xdot_leak_m_s: f(leak),
+            omega_ref_rad_s: f(op.omega_motor_rad_s),
             saturated: false,
         };
-        Ok(c)
+        self.last = None;
+    }
+
+    /// The operating point a sample measures: positions, the measured q current (Park of the phase
+    /// currents at the measured angle), the motor speed and the chamber pressures.
+    pub fn measured_operating_point(&self, s: &SensorInput) -> OperatingPoint {
+        let i_dq = park(
+            clarke_ab(s.i_a_a, s.i_b_a),
+            SinCos::of(self.electrical_angle(s)),
+        );
+        OperatingPoint {
+            x_jack_m: s.x_jack_m,
+            elevator_angle_rad: s.elevator_angle_rad,
+            isq_a: i_dq.q,
+            omega_motor_rad_s: s.omega_motor_rad_s,
+            p1_pa: s.p1_pa,
+            p2_pa: s.p2_pa,
+        }
+    }
+
+    /// Bumpless re-initialisation after a standby or a reset: the loops re-trimmed at the state `s`
+    /// measures, exactly as a controller built by [`Controller::trimmed`] at that operating point (after a
+    /// safe state the inverter was off, so the measured current, and the current and speed integrators
+    /// with it, are about 0; the position integrator makes up the measured speed less the leakage
+    /// feed-forward). The monitors (and a latched fault) are left alone.
+    pub fn retrim(&mut self, s: &SensorInput) {
+        let op = self.measured_operating_point(s);
+        self.apply_trim(&op);
+    }
+
+    /// Latches `code` at `tick` through the monitors' policy (a condition found outside the tick: the
+    /// controller's side counts missing samples). True when it latched now.
+    pub fn latch_fault(&mut self, code: FaultCode, tick: u64) -> bool {
+        self.monitors.latch(code, tick)
+    }
+
+    /// One base tick in standby (an external interlock or the plant's safe state holds): the monitors run
+    /// (the mode valve is commanded to damping), the safe command is answered, and no loop is updated, so
+    /// nothing winds up. A fault found latches as in [`Controller::tick`].
+    pub fn tick_standby(&mut self, tick_index: u64, sample: &SensorInput) -> CommandOutput {
+        let s = sample;
+        let theta_e = self.electrical_angle(s);
+        let i_dq = park(clarke_ab(s.i_a_a, s.i_b_a), SinCos::of(theta_e));
+        let verdict = self
+            .monitors
+            .check(tick_index, s, theta_e, i_dq.magnitude(), false);
+        let code = verdict.latched.map_or(FaultCode::None, |l| l.code);
+        let mut out = CommandOutput::safe(s.tick, code);
+        if i_dq.d.is_finite() && i_dq.q.is_finite() {
+            out.isd_a = i_dq.d;
+            out.isq_a = i_dq.q;
+        }
+        self.last = Some(out);
+        out
+    }
+
+    fn electrical_angle(&self, s: &SensorInput) -> f64 {
+        match self.config.resolver {
+            ResolverAngle::Electrical => s.rotor_angle_rad,
+            ResolverAngle::Mechanical => f64::from(self.nominal.pole_pairs) * s.rotor_angle_rad,
+        }
     }
 
     /// One base tick: `tick_index` is the controller's logical tick (the rate group runs the slow loops
@@ -228,7 +304,7 @@ impl Controller {
             kc: pwm.duty.kc,
             mode_valve_active: true,
             drive_enable: true,
-            fault: crate::monitors::FaultCode::None,
+            fault: FaultCode::None,
             theta_ref_rad: self.pos.theta_ref_rad,
             x_jack_ref_m: self.pos.x_ref_m,
             theta_controlled_rad: self.pos.theta_meas_rad,
@@ -243,6 +319,12 @@ impl Controller {
         };
         self.last = Some(out);
         out
+    }
+
+    /// Clears a latched fault (the monitors' memory too: their rate checks restart from the next sample),
+    /// leaving the loops as they are (see [`Controller::retrim`]).
+    pub fn clear_fault(&mut self) {
+        self.monitors.clear();
     }
 
     /// Clears a latched fault and restarts the loops from rest (integrators zero); the monitors' rate checks

@@ -399,6 +399,27 @@ impl Monitors {
         code.index().map_or(0, |i| self.reported[i])
     }
 
+    /// A condition found outside [`Monitors::check`] (the controller's side counts the ticks that brought
+    /// no sample at all: [`FaultCode::StaleSample`]), decided by the same policy: latched at `tick` when it
+    /// trips and nothing is latched yet (true), counted when it only reports.
+    pub fn latch(&mut self, code: FaultCode, tick: u64) -> bool {
+        if self.latched.is_some() || code == FaultCode::None {
+            return false;
+        }
+        match self.cfg.policy.decide(code) {
+            Decision::Trip => {
+                self.latched = Some(Latched { code, tick });
+                true
+            }
+            Decision::Report => {
+                if let Some(i) = code.index() {
+                    self.reported[i] = self.reported[i].saturating_add(1);
+                }
+                false
+            }
+        }
+    }
+
     /// Clears the latch and the memory (a reset): rate checks restart from the next sample.
     pub fn clear(&mut self) {
         self.prev = None;

@@ -3,14 +3,36 @@
 //! sensor sample, and the controller's half of the trace row.
 //!
 //! It knows nothing about processes or clocks: a caller hands it the sample of tick k and gets u_k back.
+//!
+//! The controller layer of the interlock (DESIGN.md section 4) lives here too, as a function of the tick,
+//! the inputs and the scenario only, so in-process, lockstep and real-time runs agree:
+//! - the monitors' stale-sample threshold is the scenario's `interlock.stale_sample_ticks`;
+//! - loss of command (`loss_of_command`): the set point is NaN on the planned ticks and the
+//!   `SetpointInvalid` monitor trips (drive off, mode valve to damping, latched);
+//! - ticks that bring no sample at all ([`ControlSide::skip`]) count towards the `StaleSample` trip:
+//!   fault tick = the first skipped tick of the run, trip tick = the tick of the N-th consecutive skip
+//!   (= fault tick + N - 1 when every tick of the run is skipped, as in lockstep);
+//! - standby: while the supervisor's interlock is latched ([`ControlSide::set_interlock`]) or the plant
+//!   reports its safe state (`plant_flags::SAFE_STATE`), the safe command is answered and no loop is
+//!   updated (nothing winds up); the monitors keep watching;
+//! - bumpless re-entry: at the first tick that is neither in standby nor latched after a standby, a
+//!   latched fault or a reset, the loops are re-trimmed at the state that sample measures
+//!   ([`Controller::retrim`]: with the inverter off during the safe state the measured current is about 0,
+//!   so the current and speed integrators restart from about 0 and the position loop from the measured
+//!   position; the reference is the scenario's set point);
+//! - resets ([`ControlSide::reset`]): the scenario's `interlock.resets_s` are applied inside
+//!   [`ControlSide::step`] / [`ControlSide::skip`] at the first tick at or after each reset tick; a reset
+//!   published by the supervisor is applied by the process through the same call.
 
 use rt_core::contract::params::EhaParams;
-use rt_core::contract::payloads::{CommandsV1, SensorsV1};
+use rt_core::contract::payloads::{plant_flags, CommandsV1, SensorsV1};
+use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
 use rt_core::contract::scenario::{PositionFeedback as ScenarioFeedback, Scenario};
 
 use crate::config::{ControllerConfig, ResolverAngle};
 use crate::controller::{Controller, ControllerError, OperatingPoint};
 use crate::gains::DesignTargets;
+use crate::monitors::FaultCode;
 use crate::nominal::{NominalModel, DEG};
 use crate::position_loop::PositionFeedback;
 use crate::signals::{CommandOutput, SensorInput};
@@ -63,6 +85,7 @@ pub fn config_for(nominal: &NominalModel, p: &EhaParams, scenario: &Scenario) ->
         ScenarioFeedback::Jack => PositionFeedback::JackPosition,
         ScenarioFeedback::Surface => PositionFeedback::SurfaceAngle,
     };
+    cfg.monitors.stale_ticks = scenario.interlock.stale_sample_ticks.max(1);
     cfg
 }
 
@@ -87,8 +110,27 @@ pub const CONTROL_COLUMNS: &[&str] = &[
     "kc",
     "drive_enable",
     "mode_valve_cmd",
+    "interlock_seen",
+    "reset_applied",
     "controller_fault",
 ];
+
+/// What the controller does at a tick of the logical timeline (in-process and lockstep runs), from the
+/// scenario's process faults alone: the one rule both modes follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogicalTick {
+    /// y_k is there: [`ControlSide::step`] answers it.
+    Answer,
+    /// The controller runs but y_k never comes (the plant dropped it, or the plant is dead):
+    /// [`ControlSide::skip`] counts it towards the stale-sample trip.
+    Skip,
+    /// The controller itself does not run (killed, or hung): nothing is computed and nothing counted, as a
+    /// stopped process counts nothing in real time.
+    Frozen,
+}
+
+/// The controller's own latched trip: its fault code, fault tick and trip tick.
+pub type ControllerTrip = (FaultCode, u64, u64);
 
 /// One controller in a run.
 pub struct ControlSide {
@@ -96,6 +138,23 @@ pub struct ControlSide {
     scenario: Scenario,
     period_ns: u64,
     p_atm_pa: f64,
+    plan: ProcessFaultPlan,
+    /// The scenario's reset ticks, increasing; `next_reset` indexes the first not yet applied.
+    reset_ticks: Vec<u64>,
+    next_reset: usize,
+    stale_ticks: u32,
+    /// The supervisor's interlock holds (set by the process; cleared by a reset).
+    external: bool,
+    /// Consecutive skipped ticks and the first of them.
+    skip_run: u32,
+    first_skip: u64,
+    /// The loops are re-trimmed at the next tick that is neither in standby nor latched.
+    retrim_pending: bool,
+    trip: Option<ControllerTrip>,
+    /// Tick of the newest step and whether it was in standby (the `interlock_seen` column).
+    standby_at: Option<u64>,
+    /// Tick at which the newest reset took effect (the `reset_applied` column).
+    reset_at: Option<u64>,
 }
 
 impl ControlSide {
@@ -110,12 +169,123 @@ impl ControlSide {
         let nominal = nominal_from_params(params, period_ns, divider);
         let cfg = config_for(&nominal, params, scenario);
         let ctrl = Controller::trimmed(&nominal, &cfg, trim)?;
+        let plan = ProcessFaultPlan::from_scenario(scenario, period_ns)
+            .map_err(ControllerError::Faults)?;
+        let mut reset_ticks: Vec<u64> = scenario.interlock.reset_ticks(period_ns).collect();
+        reset_ticks.sort_unstable();
         Ok(ControlSide {
             ctrl,
             scenario: scenario.clone(),
             period_ns,
             p_atm_pa: params.hydraulic.atmospheric_pa,
+            plan,
+            reset_ticks,
+            next_reset: 0,
+            stale_ticks: cfg.monitors.stale_ticks,
+            external: false,
+            skip_run: 0,
+            first_skip: 0,
+            retrim_pending: false,
+            trip: None,
+            standby_at: None,
+            reset_at: None,
         })
+    }
+
+    /// The scenario's process faults (the plan the process executes in real time).
+    pub fn plan(&self) -> &ProcessFaultPlan {
+        &self.plan
+    }
+
+    /// What the controller does at tick `j` of the logical timeline (see [`LogicalTick`]).
+    #[inline]
+    pub fn logical_tick(&self, j: u64) -> LogicalTick {
+        let frozen = self.plan.faults().iter().any(|f| match f.kind {
+            ProcessFaultKind::ControllerKill => j >= f.tick,
+            ProcessFaultKind::ControllerHang => f.tick <= j && j < f.end,
+            _ => false,
+        });
+        if frozen {
+            LogicalTick::Frozen
+        } else if !self.plan.controller_answers(j) || self.plan.sample_lost(j) {
+            LogicalTick::Skip
+        } else {
+            LogicalTick::Answer
+        }
+    }
+
+    /// The supervisor's interlock as the process sees it from tick `k`: while latched, the controller is
+    /// in standby (safe command, loops held). `false` releases it (a reset does too).
+    pub fn set_interlock(&mut self, _k: u64, latched: bool) {
+        if latched {
+            self.retrim_pending = true;
+        }
+        self.external = latched;
+    }
+
+    /// Is the supervisor's interlock held?
+    pub fn interlock_latched(&self) -> bool {
+        self.external
+    }
+
+    /// A reset at tick `k`: clears the controller's latched fault, its trip, the external interlock and
+    /// the run of skipped ticks; the loops are re-trimmed bumplessly at the next tick that is neither in
+    /// standby nor latched. True when something was latched (it is then recorded in `reset_applied`); a
+    /// reset with nothing latched changes nothing.
+    pub fn reset(&mut self, k: u64) -> bool {
+        let latched = self.ctrl.fault().is_some() || self.external || self.trip.is_some();
+        self.skip_run = 0;
+        if !latched {
+            return false;
+        }
+        self.ctrl.clear_fault();
+        self.external = false;
+        self.trip = None;
+        self.retrim_pending = true;
+        self.reset_at = Some(k);
+        true
+    }
+
+    /// Applies the scenario's resets due at or before tick `k`.
+    #[inline]
+    fn apply_scenario_resets(&mut self, k: u64) {
+        while self.next_reset < self.reset_ticks.len() && self.reset_ticks[self.next_reset] <= k {
+            self.next_reset += 1;
+            self.reset(k);
+        }
+    }
+
+    /// Tick `k` brought no sample (y_k lost, or not there within the controller's wait): counts towards
+    /// the stale-sample trip. True when the `StaleSample` fault latched at this call (the caller then
+    /// publishes [`ControlSide::safe_command`], if it can).
+    #[inline]
+    pub fn skip(&mut self, k: u64) -> bool {
+        self.apply_scenario_resets(k);
+        if self.skip_run == 0 {
+            self.first_skip = k;
+        }
+        self.skip_run = self.skip_run.saturating_add(1);
+        if self.skip_run >= self.stale_ticks && self.ctrl.latch_fault(FaultCode::StaleSample, k) {
+            self.retrim_pending = true;
+            if self.trip.is_none() {
+                self.trip = Some((FaultCode::StaleSample, self.first_skip, k));
+            }
+            return true;
+        }
+        false
+    }
+
+    /// The controller's latched trip: (fault code, fault tick, trip tick). For a loss of command the fault
+    /// tick is the injection tick (it trips at once); for a stale sample from skipped ticks, the first
+    /// skipped tick; for a stale sample the monitors saw (a sample that did not advance), the first tick
+    /// that brought nothing new; for the others the tick the monitors detected it.
+    pub fn trip(&self) -> Option<ControllerTrip> {
+        self.trip
+    }
+
+    /// The safe command at tick `k` (drive off, mode valve to damping, the latched fault reported).
+    pub fn safe_command(&self, k: u64) -> CommandOutput {
+        CommandOutput::safe(k, self.ctrl.fault().map_or(FaultCode::None, |l| l.code))
     }
 
     /// The set point at tick `k`, deg.
@@ -125,12 +295,43 @@ impl ControlSide {
             .setpoint_deg(k as f64 * self.period_ns as f64 * 1e-9)
     }
 
-    /// u_k from y_k. `input.setpoint_elevator_rad` is overwritten with the scenario's set point at tick k.
+    /// u_k from y_k. `input.setpoint_elevator_rad` is overwritten with the scenario's set point at tick k
+    /// (NaN on the ticks of a planned loss of command). The scenario's resets due are applied first; in
+    /// standby the safe command is answered with the loops held.
     #[inline]
     pub fn step(&mut self, k: u64, input: &SensorInput) -> CommandOutput {
+        self.apply_scenario_resets(k);
+        self.skip_run = 0;
         let mut s = *input;
-        s.setpoint_elevator_rad = self.setpoint_deg(k) * DEG;
-        self.ctrl.tick(k, &s)
+        s.setpoint_elevator_rad = if self.plan.setpoint_lost(k) {
+            f64::NAN
+        } else {
+            self.setpoint_deg(k) * DEG
+        };
+        let standby = self.external || s.status_flags & plant_flags::SAFE_STATE != 0;
+        let u = if standby {
+            self.retrim_pending = true;
+            self.ctrl.tick_standby(k, &s)
+        } else {
+            if self.retrim_pending && self.ctrl.fault().is_none() {
+                self.ctrl.retrim(&s);
+                self.retrim_pending = false;
+            }
+            self.ctrl.tick(k, &s)
+        };
+        if let Some(l) = self.ctrl.fault() {
+            self.retrim_pending = true;
+            if self.trip.is_none() {
+                let fault_tick = if l.code == FaultCode::StaleSample {
+                    l.tick.saturating_sub(u64::from(self.stale_ticks) - 1)
+                } else {
+                    l.tick
+                };
+                self.trip = Some((l.code, fault_tick, l.tick));
+            }
+        }
+        self.standby_at = if standby { Some(k) } else { None };
+        u
     }
 
     /// The atmosphere the controller adds to the gauge pressure readings, Pa.
@@ -145,7 +346,7 @@ impl ControlSide {
     /// Writes the controller's half of the row of tick `k` (see [`CONTROL_COLUMNS`]); `input` is the sample
     /// u answered (its rotor angle gives the phase-current set points, the inverse Park of the dq ones).
     #[inline]
-    pub fn record(&self, _k: u64, input: &SensorInput, u: &CommandOutput, out: &mut [f64]) {
+    pub fn record(&self, k: u64, input: &SensorInput, u: &CommandOutput, out: &mut [f64]) {
         let r = 1.0 / DEG;
         let theta_e = match self.ctrl.config().resolver {
             ResolverAngle::Mechanical => {
@@ -180,6 +381,8 @@ impl ControlSide {
             u.kc,
             f64::from(u8::from(u.drive_enable)),
             f64::from(u8::from(u.mode_valve_active)),
+            f64::from(u8::from(self.standby_at == Some(k))),
+            f64::from(u8::from(self.reset_at == Some(k))),
             f64::from(u.fault as u16),
         ];
         out[..vals.len()].copy_from_slice(&vals);
@@ -229,5 +432,263 @@ pub fn commands_payload(u: &CommandOutput, publish_ns: u64, flags: u32) -> Comma
         drive_enable: u32::from(u.drive_enable),
         fault_code: u32::from(u.fault as u16),
         flags,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rt_core::contract::scenario::FaultSpec;
+
+    const T_NS: u64 = 100_000;
+
+    fn scenario() -> Scenario {
+        Scenario::from_resolved_toml("name = \"interlock\"\nduration_s = 1.0\n").unwrap()
+    }
+
+    fn trim(side_params: &EhaParams) -> OperatingPoint {
+        let n = nominal_from_params(side_params, T_NS, 10);
+        OperatingPoint {
+            x_jack_m: n.jack_position_m(4.0 * DEG),
+            elevator_angle_rad: 4.0 * DEG,
+            isq_a: 0.0,
+            omega_motor_rad_s: 0.0,
+            p1_pa: 10e5,
+            p2_pa: 10e5,
+        }
+    }
+
+    fn side(s: &Scenario) -> ControlSide {
+        let p = EhaParams::default();
+        ControlSide::new(&p, s, T_NS, 10, &trim(&p)).unwrap()
+    }
+
+    /// A sample at rest at the trim (the surface at `angle_deg`), tagged k.
+    fn sample(c: &ControlSide, k: u64, angle_deg: f64) -> SensorInput {
+        let n = c.controller().nominal();
+        SensorInput {
+            tick: k,
+            x_jack_m: n.jack_position_m(angle_deg * DEG),
+            omega_motor_rad_s: 0.0,
+            rotor_angle_rad: 0.3,
+            i_a_a: 0.0,
+            i_b_a: 0.0,
+            e_bus_v: n.e_bus_v,
+            p1_pa: 10e5,
+            p2_pa: 10e5,
+            elevator_angle_rad: angle_deg * DEG,
+            mode_valve_active: true,
+            status_flags: 0,
+            setpoint_elevator_rad: 0.0,
+        }
+    }
+
+    fn row(c: &ControlSide, k: u64, input: &SensorInput, u: &CommandOutput) -> Vec<f64> {
+        let mut r = vec![0.0; CONTROL_COLUMNS.len()];
+        c.record(k, input, u, &mut r);
+        r
+    }
+
+    fn col(name: &str) -> usize {
+        CONTROL_COLUMNS.iter().position(|c| *c == name).unwrap()
+    }
+
+    #[test]
+    fn columns_keep_controller_fault_last() {
+        assert_eq!(CONTROL_COLUMNS.last(), Some(&"controller_fault"));
+        let n = CONTROL_COLUMNS.len();
+        assert_eq!(
+            &CONTROL_COLUMNS[n - 3..n - 1],
+            &["interlock_seen", "reset_applied"]
+        );
+    }
+
+    #[test]
+    fn loss_of_command_trips_setpoint_invalid_at_the_injection_tick() {
+        let mut s = scenario();
+        s.faults.push(FaultSpec {
+            t_s: 0.01,
+            kind: "loss_of_command".into(),
+            magnitude: 1.0,
+            duration_s: None,
+        });
+        let mut c = side(&s);
+        for k in 0..200 {
+            let y = sample(&c, k, 4.0);
+            let u = c.step(k, &y);
+            if k < 100 {
+                assert!(u.drive_enable && u.mode_valve_active, "tick {k}");
+                assert_eq!(c.trip(), None);
+            } else {
+                assert!(!u.drive_enable && !u.mode_valve_active, "tick {k}");
+                assert_eq!(u.fault, FaultCode::SetpointInvalid);
+            }
+        }
+        assert_eq!(c.trip(), Some((FaultCode::SetpointInvalid, 100, 100)));
+    }
+
+    #[test]
+    fn consecutive_skips_trip_stale_sample_at_the_nth() {
+        for n in [2u32, 7, 10] {
+            let mut s = scenario();
+            s.interlock.stale_sample_ticks = n;
+            let mut c = side(&s);
+            assert_eq!(c.controller().monitors().config().stale_ticks, n);
+            for k in 0..20 {
+                c.step(k, &sample(&c, k, 4.0));
+            }
+            // A run of n - 1 skips, then a sample: no trip, the run starts again.
+            for k in 20..20 + u64::from(n) - 1 {
+                assert!(!c.skip(k));
+            }
+            let k = 20 + u64::from(n) - 1;
+            assert!(c.step(k, &sample(&c, k, 4.0)).drive_enable);
+            let first = k + 1;
+            let mut tripped = None;
+            for j in first..first + 3 * u64::from(n) {
+                if c.skip(j) {
+                    assert!(tripped.is_none(), "latches once");
+                    tripped = Some(j);
+                }
+            }
+            let trip_tick = first + u64::from(n) - 1;
+            assert_eq!(tripped, Some(trip_tick), "n = {n}");
+            assert_eq!(
+                c.trip(),
+                Some((FaultCode::StaleSample, first, trip_tick)),
+                "fault_tick = first skipped tick, trip_tick = fault_tick + N - 1"
+            );
+            assert!(!c.safe_command(trip_tick).drive_enable);
+            // Latched: a fresh sample afterwards gets the safe command.
+            let j = first + 3 * u64::from(n);
+            let u = c.step(j, &sample(&c, j, 4.0));
+            assert!(!u.drive_enable && !u.mode_valve_active);
+            assert_eq!(u.fault, FaultCode::StaleSample);
+        }
+    }
+
+    #[test]
+    fn external_interlock_holds_safe_without_windup_and_resets_bumplessly() {
+        let s = scenario();
+        let mut c = side(&s);
+        for k in 0..50 {
+            assert!(c.step(k, &sample(&c, k, 4.0)).drive_enable);
+        }
+        let held = c.controller().integrators();
+        c.set_interlock(50, true);
+        // 1000 ticks of standby while the surface sags to 1 deg (at 60 deg/s, plausible): a 3 deg error
+        // the loops never see.
+        for k in 50..1050 {
+            let y = sample(&c, k, 4.0 - 3.0 * ((k - 50) as f64 / 500.0).min(1.0));
+            let u = c.step(k, &y);
+            assert!(!u.drive_enable && !u.mode_valve_active, "tick {k}");
+            assert_eq!(u.fault, FaultCode::None);
+            assert_eq!(row(&c, k, &y, &u)[col("interlock_seen")], 1.0);
+            assert_eq!(row(&c, k, &y, &u)[col("reset_applied")], 0.0);
+        }
+        assert_eq!(c.controller().integrators(), held, "nothing wound up");
+        assert_eq!(
+            c.trip(),
+            None,
+            "an external interlock is not the controller's trip"
+        );
+        assert!(c.reset(1050));
+        c.set_interlock(1050, false);
+        let k = 1050;
+        let y = sample(&c, k, 1.0);
+        let u = c.step(k, &y);
+        let r = row(&c, k, &y, &u);
+        assert_eq!(
+            (r[col("interlock_seen")], r[col("reset_applied")]),
+            (0.0, 1.0)
+        );
+        // The first command equals that of a controller freshly trimmed at the measured state.
+        let p = EhaParams::default();
+        let nominal = nominal_from_params(&p, T_NS, 10);
+        let cfg = config_for(&nominal, &p, &s);
+        let op = c.controller().measured_operating_point(&y);
+        let mut fresh = Controller::trimmed(&nominal, &cfg, &op).unwrap();
+        let mut yf = y;
+        yf.setpoint_elevator_rad = c.setpoint_deg(k) * DEG;
+        let uf = fresh.tick(k, &yf);
+        assert_eq!(u, uf);
+        assert!(u.drive_enable && u.isq_ref_a.abs() <= nominal.i_max_a);
+        let next = sample(&c, k + 1, 1.0);
+        let un = c.step(k + 1, &next);
+        assert_eq!(row(&c, k + 1, &next, &un)[col("reset_applied")], 0.0);
+    }
+
+    #[test]
+    fn plant_safe_state_is_standby_not_a_trip() {
+        let mut c = side(&scenario());
+        c.step(0, &sample(&c, 0, 4.0));
+        let mut y = sample(&c, 1, 4.0);
+        y.status_flags = plant_flags::SAFE_STATE;
+        let u = c.step(1, &y);
+        assert!(!u.drive_enable && u.fault == FaultCode::None);
+        assert_eq!(row(&c, 1, &y, &u)[col("interlock_seen")], 1.0);
+        let u = c.step(2, &sample(&c, 2, 4.0));
+        assert!(u.drive_enable, "leaves standby when the plant does");
+        assert_eq!(c.trip(), None);
+    }
+
+    #[test]
+    fn scenario_reset_clears_a_latched_fault() {
+        let mut s = scenario();
+        s.faults.push(FaultSpec {
+            t_s: 0.01,
+            kind: "loss_of_command".into(),
+            magnitude: 1.0,
+            duration_s: Some(0.005),
+        });
+        s.interlock.resets_s = vec![0.02];
+        let mut c = side(&s);
+        for k in 0..300 {
+            let y = sample(&c, k, 4.0);
+            let u = c.step(k, &y);
+            let r = row(&c, k, &y, &u);
+            match k {
+                0..=99 => assert!(u.drive_enable, "tick {k}"),
+                100..=199 => {
+                    assert!(
+                        !u.drive_enable,
+                        "tick {k}: latched after the set point came back"
+                    );
+                    assert_eq!(u.fault, FaultCode::SetpointInvalid);
+                }
+                _ => {
+                    assert!(u.drive_enable && u.fault == FaultCode::None, "tick {k}");
+                    assert_eq!(r[col("reset_applied")], f64::from(u8::from(k == 200)));
+                }
+            }
+        }
+        assert_eq!(c.trip(), None);
+    }
+
+    #[test]
+    fn logical_ticks_follow_the_plan() {
+        let mut s = scenario();
+        for (t_s, kind, m, d) in [
+            (0.001, "controller_hang", 1.0, Some(0.001)),
+            (0.003, "sample_loss", 1.0, Some(0.0002)),
+            (0.005, "controller_kill", 1.0, None),
+        ] {
+            s.faults.push(FaultSpec {
+                t_s,
+                kind: kind.into(),
+                magnitude: m,
+                duration_s: d,
+            });
+        }
+        let c = side(&s);
+        let kinds: Vec<LogicalTick> = [0u64, 10, 19, 20, 30, 31, 32, 49, 50, 900]
+            .iter()
+            .map(|&j| c.logical_tick(j))
+            .collect();
+        use LogicalTick::*;
+        assert_eq!(
+            kinds,
+            [Answer, Frozen, Frozen, Answer, Skip, Skip, Answer, Answer, Frozen, Frozen]
+        );
     }
 }
