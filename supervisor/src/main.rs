@@ -46,6 +46,8 @@ enum Command {
     Check(studies::scenarios::CheckArgs),
     /// List the built-in scenarios.
     Scenarios(studies::scenarios::ScenariosArgs),
+    /// Reliability campaigns: a base scenario x faults x sweeps or Monte Carlo draws, in parallel or sharded.
+    Campaign(studies::campaign::CampaignArgs),
     /// Print the default parameter file (every key, with units and sources).
     Params,
     /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
@@ -71,6 +73,7 @@ fn main() {
         Command::Clean(a) => running::clean::run(a),
         Command::Check(a) => studies::scenarios::check(a),
         Command::Scenarios(a) => studies::scenarios::list(a),
+        Command::Campaign(a) => studies::campaign::run(a),
         Command::Params => studies::scenarios::params(),
     };
     let code = match result {

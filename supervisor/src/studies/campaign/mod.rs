@@ -1,0 +1,202 @@
+//! Reliability campaigns (`eha campaign run FILE`, `eha campaign merge DIR...`): a base scenario times a
+//! list of faults (kinds x magnitudes x injection times) times parameter sweeps or seeded Monte Carlo
+//! draws; one row per entry (outcome, detecting layer, detection latency, error after the fault, peak
+//! chamber pressure, final surface angle), a summary with tables and plots. Format and the batch-scheduler
+//! recipe: `supervisor/campaigns/README.md`.
+//!
+//! - [`spec`]: the file, its expansion into entries (stable ids, per-entry seeds), validation.
+//! - [`run`]: running the entries (in process on N workers; `eha run` per entry) and their rows.
+//! - [`results`]: results.csv / results.json / shard.json.
+//! - [`summary`]: summary.md and the plots.
+//! - [`merge`]: shards back into the unsharded result.
+
+pub mod merge;
+pub mod results;
+pub mod run;
+pub mod spec;
+pub mod summary;
+
+use std::path::PathBuf;
+
+use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
+use crate::outputs::run_dir::create_run_dir;
+use crate::studies::sim_cmd::REVISION;
+
+/// Arguments of `eha campaign`.
+#[derive(Debug, clap::Args)]
+pub struct CampaignArgs {
+    #[command(subcommand)]
+    pub command: CampaignCommand,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum CampaignCommand {
+    /// Run a campaign file (or a built-in: catalogue, kill, montecarlo), or one shard of it.
+    Run(RunArgs),
+    /// Merge shard directories of one campaign into the unsharded result.
+    Merge(merge::MergeArgs),
+    /// List the built-in campaigns.
+    List,
+}
+
+/// Arguments of `eha campaign run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Campaign file, or a built-in name (catalogue, kill, montecarlo).
+    pub campaign: String,
+    /// Workers for in-process and lockstep entries (real-time entries run one at a time). Default: the
+    /// machine's CPUs.
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Run only shard I of N (1-based): the entries whose id % N == I - 1. `eha campaign merge` joins them.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Output directory (must not exist). Default: runs/<UTC time>-campaign-<name>.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Override the file's mode: in-process (default), lockstep or realtime.
+    #[arg(long, value_name = "MODE")]
+    pub mode: Option<String>,
+    /// In process: also write every entry's run directory (entries/NNNNNN); lockstep and real-time
+    /// entries always keep theirs (their schedule replays them).
+    #[arg(long)]
+    pub keep_runs: bool,
+    /// Validate and expand only: print the number of entries and the campaign hash, run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// `eha campaign ...`.
+pub fn run(args: &CampaignArgs) -> CliResult {
+    match &args.command {
+        CampaignCommand::Run(a) => run_campaign(a),
+        CampaignCommand::Merge(a) => merge::run(a),
+        CampaignCommand::List => {
+            for (name, text) in spec::BUILTINS {
+                let c = spec::from_text(
+                    text,
+                    &format!("built-in campaign {name}"),
+                    spec::BaseFrom::Builtin,
+                    None,
+                )?;
+                println!(
+                    "{name:<12} {:>5} entries  {:<10}  {}",
+                    c.entries.len(),
+                    c.mode.name(),
+                    c.description
+                );
+            }
+            Ok(EXIT_OK)
+        }
+    }
+}
+
+fn run_campaign(a: &RunArgs) -> CliResult {
+    let jobs = match a.jobs {
+        Some(0) => {
+            return Err(CliError::invalid(
+                "--jobs 0: out of range (valid 1 to 1024)",
+            ))
+        }
+        Some(j) if j > 1024 => {
+            return Err(CliError::invalid(format!(
+                "--jobs {j}: out of range (valid 1 to 1024)"
+            )))
+        }
+        Some(j) => j,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let shard = a.shard.as_deref().map(spec::Shard::parse).transpose()?;
+    if let Some(m) = &a.mode {
+        if spec::Mode::parse(m).is_none() {
+            return Err(CliError::invalid(format!(
+                "--mode {m}: unknown mode (valid: {})",
+                spec::MODES
+            )));
+        }
+    }
+    let c = spec::load(&a.campaign, a.mode.as_deref())?;
+    let mine: Vec<&spec::Entry> = c
+        .entries
+        .iter()
+        .filter(|e| shard.is_none_or(|s| s.owns(e.id)))
+        .collect();
+    if a.dry_run {
+        println!(
+            "{}: ok: campaign '{}', {} entries ({} in this shard), mode {}, sha256 {}",
+            c.source,
+            c.name,
+            c.entries.len(),
+            mine.len(),
+            c.mode.name(),
+            c.sha256
+        );
+        return Ok(EXIT_OK);
+    }
+    let dir = create_run_dir(a.out.as_deref(), &format!("campaign-{}", c.name))?;
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))
+    };
+    write("campaign.toml", &c.text)?;
+    write("base.toml", &c.base.scenario.to_toml())?;
+    let info = results::ShardInfo {
+        campaign: c.name.clone(),
+        description: c.description.clone(),
+        campaign_sha256: c.sha256.clone(),
+        mode: c.mode.name().to_string(),
+        seed: c.seed,
+        tolerated_error_max_deg: c.tolerated_error_max_deg,
+        entries_total: c.entries.len(),
+        shard: shard.map(|s| [s.index, s.count]),
+        entry_ids: mine.iter().map(|e| e.id).collect(),
+        param_paths: c.param_paths.clone(),
+        revision: REVISION.to_string(),
+    };
+    results::write_shard(&dir.join("shard.json"), &info)?;
+    let t0 = std::time::Instant::now();
+    let plan = run::RunPlan {
+        mode: c.mode,
+        jobs,
+        tolerated_error_max_deg: c.tolerated_error_max_deg,
+        out_dir: &dir,
+        keep_runs: a.keep_runs,
+        progress: true,
+    };
+    let rows = run::run_entries(&mine, &plan)?;
+    let wall = t0.elapsed().as_secs_f64();
+    finish(&dir, &info, &rows, wall)
+}
+
+/// Writes the results and the summary, prints a short account, returns the exit code: 0 when every entry
+/// ran (whatever its outcome: outcomes are the campaign's data), 1 when some could not (`error` rows).
+pub fn finish(
+    dir: &std::path::Path,
+    info: &results::ShardInfo,
+    rows: &[run::Row],
+    wall_s: f64,
+) -> CliResult {
+    results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
+    results::write_json(&dir.join("results.json"), info, rows)?;
+    summary::write_summary(dir, info, rows)?;
+    let t = summary::totals(rows);
+    let counts: Vec<String> = run::OUTCOMES
+        .iter()
+        .zip(t)
+        .filter(|(_, n)| *n > 0)
+        .map(|(o, n)| format!("{o} {n}"))
+        .collect();
+    println!(
+        "campaign {} ({}): {} entries in {:.2} s wall: {}",
+        info.campaign,
+        info.mode,
+        rows.len(),
+        wall_s,
+        counts.join(", ")
+    );
+    println!(
+        "  files: {} (summary.md, results.csv, results.json)",
+        dir.display()
+    );
+    Ok(if t[6] > 0 { EXIT_FAILED } else { EXIT_OK })
+}

@@ -1,0 +1,224 @@
+//! The result files of a campaign directory: `results.csv` (the source of truth: numbers in shortest
+//! round-trip form, so a merge reads back exactly what a shard wrote), `results.json` (the same rows with
+//! the campaign's metadata) and `shard.json` (which campaign, which shard, which entries).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::run::Row;
+use crate::error::CliError;
+
+/// What a campaign directory holds: the campaign, the shard and the entries it covers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    pub campaign: String,
+    pub description: String,
+    pub campaign_sha256: String,
+    pub mode: String,
+    pub seed: u64,
+    pub tolerated_error_max_deg: f64,
+    /// Entries in the whole campaign.
+    pub entries_total: usize,
+    /// `[I, N]` of `--shard I/N`; null for an unsharded (or merged) result.
+    pub shard: Option<[usize; 2]>,
+    /// The entries this directory covers, in order.
+    pub entry_ids: Vec<usize>,
+    /// Parameter columns (swept / drawn paths).
+    pub param_paths: Vec<String>,
+    pub revision: String,
+}
+
+/// The fixed columns before the parameters, and after them.
+const LEAD: [&str; 5] = ["entry_id", "fault", "magnitude", "t_inject_s", "duration_s"];
+const TAIL: [&str; 18] = [
+    "seed",
+    "outcome",
+    "layer",
+    "reason",
+    "fault_tick",
+    "trip_tick",
+    "detection_latency_ticks",
+    "attribution",
+    "trips",
+    "max_error_after_fault_deg",
+    "max_hold_error_deg",
+    "max_chamber_pressure_bar",
+    "final_surface_angle_deg",
+    "result",
+    "trace_sha256",
+    "run_dir",
+    "error",
+    // The one wall-clock field, last, so comparisons can drop it.
+    "wall_s",
+];
+
+fn header(param_paths: &[String]) -> Vec<String> {
+    LEAD.iter()
+        .map(|s| s.to_string())
+        .chain(param_paths.iter().map(|p| format!("param.{p}")))
+        .chain(TAIL.iter().map(|s| s.to_string()))
+        .collect()
+}
+
+fn f(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+fn u(v: Option<u64>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+fn s(v: &Option<String>) -> String {
+    v.clone().unwrap_or_default()
+}
+
+/// Writes `results.csv`.
+pub fn write_csv(path: &Path, param_paths: &[String], rows: &[Row]) -> Result<(), CliError> {
+    let err = |e: &dyn std::fmt::Display| CliError::infra(format!("{}: {e}", path.display()));
+    let mut w = csv::Writer::from_path(path).map_err(|e| err(&e))?;
+    w.write_record(header(param_paths)).map_err(|e| err(&e))?;
+    for r in rows {
+        let mut rec = vec![
+            r.entry_id.to_string(),
+            r.fault.clone(),
+            f(r.magnitude),
+            f(r.t_inject_s),
+            f(r.duration_s),
+        ];
+        rec.extend(r.params.iter().map(|(_, v)| v.to_string()));
+        rec.extend([
+            r.seed.to_string(),
+            r.outcome.clone(),
+            s(&r.layer),
+            s(&r.reason),
+            u(r.fault_tick),
+            u(r.trip_tick),
+            u(r.detection_latency_ticks),
+            s(&r.attribution),
+            r.trips.to_string(),
+            f(r.max_error_after_fault_deg),
+            f(r.max_hold_error_deg),
+            f(r.max_chamber_pressure_bar),
+            f(r.final_surface_angle_deg),
+            r.result.clone(),
+            r.trace_sha256.clone(),
+            r.run_dir.clone(),
+            r.error.clone(),
+            r.wall_s.to_string(),
+        ]);
+        w.write_record(&rec).map_err(|e| err(&e))?;
+    }
+    w.flush().map_err(|e| err(&e))
+}
+
+/// Reads back `results.csv` (a shard's, for a merge); errors name the file and the line.
+pub fn read_csv(path: &Path, param_paths: &[String]) -> Result<Vec<Row>, CliError> {
+    let src = path.display().to_string();
+    let mut rd = csv::Reader::from_path(path)
+        .map_err(|e| CliError::invalid(format!("{src}: cannot read: {e}")))?;
+    let want = header(param_paths);
+    let got: Vec<String> = rd
+        .headers()
+        .map_err(|e| CliError::invalid(format!("{src}: {e}")))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if got != want {
+        return Err(CliError::invalid(format!(
+            "{src}: unexpected columns (not a campaign's results.csv of this version)"
+        )));
+    }
+    let np = param_paths.len();
+    let mut rows = Vec::new();
+    for (i, rec) in rd.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| CliError::invalid(format!("{src}: line {line}: {e}")))?;
+        let bad = |c: &str| CliError::invalid(format!("{src}: line {line}: bad value in `{c}`"));
+        let col = |k: usize| rec.get(k).unwrap_or("");
+        let of = |k: usize| -> Result<Option<f64>, CliError> {
+            let t = col(k);
+            if t.is_empty() {
+                Ok(None)
+            } else {
+                t.parse().map(Some).map_err(|_| bad(&want[k]))
+            }
+        };
+        let ou = |k: usize| -> Result<Option<u64>, CliError> {
+            let t = col(k);
+            if t.is_empty() {
+                Ok(None)
+            } else {
+                t.parse().map(Some).map_err(|_| bad(&want[k]))
+            }
+        };
+        let os = |k: usize| -> Option<String> {
+            let t = col(k);
+            (!t.is_empty()).then(|| t.to_string())
+        };
+        let mut params = Vec::with_capacity(np);
+        for (j, p) in param_paths.iter().enumerate() {
+            params.push((p.clone(), of(5 + j)?.ok_or_else(|| bad(&want[5 + j]))?));
+        }
+        let t = 5 + np;
+        rows.push(Row {
+            entry_id: ou(0)?.ok_or_else(|| bad("entry_id"))? as usize,
+            fault: col(1).to_string(),
+            magnitude: of(2)?,
+            t_inject_s: of(3)?,
+            duration_s: of(4)?,
+            params,
+            seed: ou(t)?.ok_or_else(|| bad("seed"))?,
+            outcome: col(t + 1).to_string(),
+            layer: os(t + 2),
+            reason: os(t + 3),
+            fault_tick: ou(t + 4)?,
+            trip_tick: ou(t + 5)?,
+            detection_latency_ticks: ou(t + 6)?,
+            attribution: os(t + 7),
+            trips: ou(t + 8)?.unwrap_or(0) as usize,
+            max_error_after_fault_deg: of(t + 9)?,
+            max_hold_error_deg: of(t + 10)?,
+            max_chamber_pressure_bar: of(t + 11)?,
+            final_surface_angle_deg: of(t + 12)?,
+            result: col(t + 13).to_string(),
+            trace_sha256: col(t + 14).to_string(),
+            run_dir: col(t + 15).to_string(),
+            error: col(t + 16).to_string(),
+            wall_s: of(t + 17)?.unwrap_or(0.0),
+        });
+    }
+    Ok(rows)
+}
+
+/// Writes `results.json`: the metadata and the rows.
+pub fn write_json(path: &Path, info: &ShardInfo, rows: &[Row]) -> Result<(), CliError> {
+    let v = serde_json::json!({
+        "campaign": info,
+        "rows": rows,
+    });
+    let text = serde_json::to_string_pretty(&v).map_err(|e| CliError::infra(e.to_string()))?;
+    std::fs::write(path, text).map_err(|e| CliError::infra(format!("{}: {e}", path.display())))
+}
+
+/// Writes `shard.json`.
+pub fn write_shard(path: &Path, info: &ShardInfo) -> Result<(), CliError> {
+    let text = serde_json::to_string_pretty(info).map_err(|e| CliError::infra(e.to_string()))?;
+    std::fs::write(path, text).map_err(|e| CliError::infra(format!("{}: {e}", path.display())))
+}
+
+/// Reads `DIR/shard.json`.
+pub fn read_shard(dir: &Path) -> Result<ShardInfo, CliError> {
+    let p = dir.join("shard.json");
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        CliError::invalid(format!(
+            "{}: cannot read ({e}): not a campaign directory",
+            p.display()
+        ))
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        CliError::invalid(format!(
+            "{}: {}",
+            p.display(),
+            e.to_string().replace('\n', " ")
+        ))
+    })
+}

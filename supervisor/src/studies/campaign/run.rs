@@ -1,0 +1,375 @@
+//! Running a campaign's entries: in process on N workers (the default), or each as `eha run` (lockstep on
+//! N workers; real time one at a time), and the row each entry gives.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use serde::Serialize;
+use serde_json::Value;
+
+use super::spec::{Entry, Mode};
+use crate::error::CliError;
+use crate::outputs::trace::{read_trace_csv, TraceData};
+use crate::studies::evaluate::controlled_deg;
+use crate::studies::scenarios::Loaded;
+use crate::studies::sim::{run_in_process, SimOptions};
+use crate::studies::sim_cmd::{build_report, write_run_dir};
+
+/// The outcomes of an entry (documented in `supervisor/campaigns/README.md`).
+pub const OUTCOMES: [&str; 7] = [
+    "detected",
+    "tolerated",
+    "missed",
+    "false_trip",
+    "nominal",
+    "failed",
+    "error",
+];
+
+/// One row of the results: one entry.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    pub entry_id: usize,
+    /// The fault kind, or `none`.
+    pub fault: String,
+    pub magnitude: Option<f64>,
+    pub t_inject_s: Option<f64>,
+    pub duration_s: Option<f64>,
+    /// Swept / drawn values, in the campaign's order.
+    #[serde(serialize_with = "params_as_map")]
+    pub params: Vec<(String, f64)>,
+    pub seed: u64,
+    pub outcome: String,
+    /// The first detection (null when nothing tripped).
+    pub layer: Option<String>,
+    pub reason: Option<String>,
+    pub fault_tick: Option<u64>,
+    pub trip_tick: Option<u64>,
+    pub detection_latency_ticks: Option<u64>,
+    pub attribution: Option<String>,
+    /// Every interlock event of the run.
+    pub trips: usize,
+    /// Max |controlled - set point| from the injection to the end, deg (null without a fault).
+    pub max_error_after_fault_deg: Option<f64>,
+    /// Max |error| over every set-point segment's last 50 ms, deg.
+    pub max_hold_error_deg: Option<f64>,
+    /// Max of both chamber pressures over the run, bar (absolute).
+    pub max_chamber_pressure_bar: Option<f64>,
+    pub final_surface_angle_deg: Option<f64>,
+    /// The run's result against its scenario's expectations (`pass` / `fail`), or `error`.
+    pub result: String,
+    pub trace_sha256: String,
+    /// The entry's run directory, relative to the campaign's (empty when not kept).
+    pub run_dir: String,
+    /// What went wrong for an `error` outcome.
+    pub error: String,
+    /// Wall-clock time of the entry, s (not part of the comparisons: it is the one wall-clock field).
+    pub wall_s: f64,
+}
+
+fn params_as_map<S: serde::Serializer>(p: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(p.len()))?;
+    for (k, v) in p {
+        m.serialize_entry(k, v)?;
+    }
+    m.end()
+}
+
+/// How to run the entries.
+pub struct RunPlan<'a> {
+    pub mode: Mode,
+    pub jobs: usize,
+    pub tolerated_error_max_deg: f64,
+    /// The campaign's output directory (entry run directories go to `entries/` in it).
+    pub out_dir: &'a Path,
+    /// In process: also write each entry's run directory.
+    pub keep_runs: bool,
+    pub progress: bool,
+}
+
+/// Runs `entries` and returns their rows sorted by id. An entry that cannot run gives an `error` row
+/// (nothing is lost); only a failure of this process's own I/O ends the campaign.
+pub fn run_entries(entries: &[&Entry], plan: &RunPlan<'_>) -> Result<Vec<Row>, CliError> {
+    let jobs = if plan.mode == Mode::Realtime {
+        1
+    } else {
+        plan.jobs.max(1).min(entries.len().max(1))
+    };
+    let bar = progress(plan.progress, entries.len() as u64);
+    let next = AtomicUsize::new(0);
+    let rows: Mutex<Vec<Row>> = Mutex::new(Vec::with_capacity(entries.len()));
+    let fatal: Mutex<Option<CliError>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(e) = entries.get(i) else { break };
+                if fatal.lock().map(|f| f.is_some()).unwrap_or(true) {
+                    break;
+                }
+                match run_entry(e, plan) {
+                    Ok(row) => {
+                        if let Ok(mut r) = rows.lock() {
+                            r.push(row);
+                        }
+                        if let Some(b) = &bar {
+                            b.inc(1);
+                        }
+                    }
+                    Err(err) => {
+                        if let Ok(mut f) = fatal.lock() {
+                            f.get_or_insert(err);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    if let Some(e) = fatal.into_inner().ok().flatten() {
+        return Err(e);
+    }
+    let mut rows = rows
+        .into_inner()
+        .map_err(|_| CliError::infra("campaign: a worker panicked"))?;
+    rows.sort_by_key(|r| r.entry_id);
+    Ok(rows)
+}
+
+fn progress(show: bool, total: u64) -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !show || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(total);
+    let style = indicatif::ProgressStyle::with_template(
+        "campaign [{bar:40}] {pos}/{len} entries, {elapsed} (eta {eta})",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    b.set_style(style);
+    Some(b)
+}
+
+/// The directory name of entry `id`'s run, relative to the campaign's directory.
+pub fn entry_dir_name(id: usize) -> String {
+    format!("entries/{id:06}")
+}
+
+fn run_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
+    let t0 = Instant::now();
+    let mut row = match plan.mode {
+        Mode::InProcess => run_in_process_entry(e, plan)?,
+        Mode::Lockstep | Mode::Realtime => run_child_entry(e, plan)?,
+    };
+    row.wall_s = t0.elapsed().as_secs_f64();
+    Ok(row)
+}
+
+fn run_in_process_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
+    let mut l = e.loaded.clone();
+    let dir = if plan.keep_runs {
+        let d = plan.out_dir.join(entry_dir_name(e.id));
+        std::fs::create_dir_all(&d)
+            .map_err(|err| CliError::infra(format!("{}: {err}", d.display())))?;
+        Some(d)
+    } else {
+        None
+    };
+    let opts = SimOptions {
+        decimate: 10,
+        records: false,
+        out_dir: dir.clone(),
+        progress: false,
+    };
+    let outcome = run_in_process(&mut l, &opts).and_then(|run| {
+        let report = build_report(&l, &run, "in-process")?;
+        if let Some(d) = &dir {
+            write_run_dir(d, &l, &run.timing, &report, &run)?;
+        }
+        let value = serde_json::to_value(&report).map_err(|x| CliError::infra(x.to_string()))?;
+        Ok((value, run.trace.data))
+    });
+    let run_dir = dir.map(|_| entry_dir_name(e.id)).unwrap_or_default();
+    Ok(match outcome {
+        Ok((report, data)) => row_of(e, &l, &report, &data, plan, run_dir),
+        Err(err) => error_row(e, run_dir, &err.to_string()),
+    })
+}
+
+fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
+    let name = entry_dir_name(e.id);
+    let dir = plan.out_dir.join(&name);
+    let scenario_file = plan.out_dir.join(format!("{name}.toml"));
+    if let Some(p) = scenario_file.parent() {
+        std::fs::create_dir_all(p)
+            .map_err(|err| CliError::infra(format!("{}: {err}", p.display())))?;
+    }
+    std::fs::write(&scenario_file, e.loaded.scenario.to_toml())
+        .map_err(|err| CliError::infra(format!("{}: {err}", scenario_file.display())))?;
+    let exe = std::env::current_exe()
+        .map_err(|err| CliError::infra(format!("cannot find this executable: {err}")))?;
+    let out = Command::new(exe)
+        .arg("run")
+        .arg(&scenario_file)
+        .arg("--mode")
+        .arg(plan.mode.name())
+        .arg("--out")
+        .arg(&dir)
+        .arg("--json")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .output()
+        .map_err(|err| CliError::infra(format!("cannot start eha run: {err}")))?;
+    let code = out.status.code();
+    if !matches!(code, Some(0) | Some(1)) {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let last = stderr.lines().last().unwrap_or("").trim().to_string();
+        return Ok(error_row(
+            e,
+            name,
+            &format!("eha run exited {code:?}: {last}"),
+        ));
+    }
+    let report = std::fs::read_to_string(dir.join("report.json"))
+        .map_err(|err| err.to_string())
+        .and_then(|t| serde_json::from_str::<Value>(&t).map_err(|err| err.to_string()));
+    let data = read_trace_csv(&dir.join("trace.csv")).map_err(|err| err.to_string());
+    Ok(match (report, data) {
+        (Ok(r), Ok(d)) => row_of(e, &e.loaded, &r, &d, plan, name),
+        (Err(err), _) | (_, Err(err)) => error_row(e, name, &format!("run directory: {err}")),
+    })
+}
+
+fn base_row(e: &Entry, run_dir: String) -> Row {
+    Row {
+        entry_id: e.id,
+        fault: e
+            .fault
+            .as_ref()
+            .map_or("none".to_string(), |f| f.kind.clone()),
+        magnitude: e.fault.as_ref().map(|f| f.magnitude),
+        t_inject_s: e.fault.as_ref().map(|f| f.t_s),
+        duration_s: e.fault.as_ref().and_then(|f| f.duration_s),
+        params: e.params.clone(),
+        seed: e.seed,
+        outcome: "error".into(),
+        layer: None,
+        reason: None,
+        fault_tick: None,
+        trip_tick: None,
+        detection_latency_ticks: None,
+        attribution: None,
+        trips: 0,
+        max_error_after_fault_deg: None,
+        max_hold_error_deg: None,
+        max_chamber_pressure_bar: None,
+        final_surface_angle_deg: None,
+        result: "error".into(),
+        trace_sha256: String::new(),
+        run_dir,
+        error: String::new(),
+        wall_s: 0.0,
+    }
+}
+
+fn error_row(e: &Entry, run_dir: String, msg: &str) -> Row {
+    let mut r = base_row(e, run_dir);
+    r.error = msg.replace(['\n', '\r'], " ");
+    r
+}
+
+fn max_of(v: impl Iterator<Item = f64>) -> Option<f64> {
+    v.filter(|x| x.is_finite())
+        .fold(None, |a, x| Some(a.map_or(x, |a: f64| a.max(x))))
+}
+
+/// The row of a finished run, from its report (as JSON: the same keys every mode writes) and its trace.
+fn row_of(
+    e: &Entry,
+    l: &Loaded,
+    report: &Value,
+    data: &TraceData,
+    plan: &RunPlan<'_>,
+    run_dir: String,
+) -> Row {
+    let mut r = base_row(e, run_dir);
+    r.result = report["result"].as_str().unwrap_or("error").to_string();
+    r.trace_sha256 = report["trace_sha256"].as_str().unwrap_or("").to_string();
+    let events = report["interlock"]["events"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    r.trips = events.len();
+    let first = events
+        .iter()
+        .find(|ev| ev["first"].as_bool() == Some(true))
+        .or_else(|| events.first());
+    if let Some(ev) = first {
+        r.layer = ev["layer"].as_str().map(str::to_string);
+        r.reason = ev["reason"].as_str().map(str::to_string);
+        r.fault_tick = ev["fault_tick"].as_u64();
+        r.trip_tick = ev["trip_tick"].as_u64();
+        r.detection_latency_ticks = ev["detection_latency_ticks"].as_u64();
+        r.attribution = ev["attribution"].as_str().map(str::to_string);
+    }
+    r.max_hold_error_deg = report["setpoints"]
+        .as_array()
+        .and_then(|s| max_of(s.iter().filter_map(|sp| sp["hold_error_max_deg"].as_f64())));
+    let t = data.column("t_s").unwrap_or(&[]);
+    if let (Some(f), Some(sp), Ok(c)) = (
+        e.fault.as_ref(),
+        data.column("setpoint_deg"),
+        controlled_deg(data, &l.scenario, &l.plant),
+    ) {
+        r.max_error_after_fault_deg = max_of(
+            t.iter()
+                .zip(sp.iter().zip(&c))
+                .filter(|(ts, _)| **ts >= f.t_s - 1e-9)
+                .map(|(_, (a, b))| (b - a).abs()),
+        );
+    }
+    if let (Some(p1), Some(p2)) = (data.column("p1_pa"), data.column("p2_pa")) {
+        r.max_chamber_pressure_bar = max_of(p1.iter().chain(p2).copied()).map(|p| p * 1e-5);
+    }
+    r.final_surface_angle_deg = data
+        .column("elevator_angle_deg")
+        .and_then(|c| c.last().copied());
+    let period_ns = report["timing"]["period_ns"].as_u64().unwrap_or(100_000);
+    r.outcome = classify(&r, e, period_ns, plan.tolerated_error_max_deg).to_string();
+    r
+}
+
+/// The outcome of a finished run (README: outcomes).
+fn classify(r: &Row, e: &Entry, period_ns: u64, tolerated: f64) -> &'static str {
+    if r.result != "pass" && r.result != "fail" {
+        return "error";
+    }
+    let tripped = r.trip_tick.is_some();
+    match &e.fault {
+        Some(f) => {
+            let inject = rt_core::contract::scenario::tick_of(f.t_s, period_ns);
+            if tripped {
+                if r.trip_tick.unwrap_or(0) >= inject {
+                    "detected"
+                } else {
+                    "false_trip"
+                }
+            } else if r.max_error_after_fault_deg.is_some_and(|x| x <= tolerated) {
+                "tolerated"
+            } else {
+                "missed"
+            }
+        }
+        None if tripped => "false_trip",
+        None if r.result == "pass" => "nominal",
+        None => "failed",
+    }
+}

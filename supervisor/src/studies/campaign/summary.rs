@@ -1,0 +1,462 @@
+//! `summary.md` of a campaign directory and its plots: the outcome matrix (fault kind x magnitude ->
+//! counts per outcome), the detection latency per fault kind (min, median, p90, max ticks), every trip with
+//! its latency, the entries that missed, failed or could not run, and two SVG plots (`plots/outcomes.svg`,
+//! `plots/latency.svg`). Computed from the rows alone, so a merge writes the same summary as the
+//! unsharded run.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::results::ShardInfo;
+use super::run::{Row, OUTCOMES};
+use crate::error::CliError;
+
+const FONT: &str = "sans-serif";
+
+/// The outcome colours (same order as [`OUTCOMES`]).
+const OUTCOME_COLORS: [RGBColor; 7] = [
+    RGBColor(31, 119, 180),  // detected
+    RGBColor(44, 160, 44),   // tolerated
+    RGBColor(214, 39, 40),   // missed
+    RGBColor(255, 127, 14),  // false_trip
+    RGBColor(140, 200, 140), // nominal
+    RGBColor(148, 103, 189), // failed
+    RGBColor(90, 90, 90),    // error
+];
+
+fn mag_label(m: Option<f64>) -> String {
+    match m {
+        None => "-".to_string(),
+        Some(m) if m != 0.0 && (m.abs() < 1e-3 || m.abs() >= 1e6) => format!("{m:e}"),
+        Some(m) => m.to_string(),
+    }
+}
+
+/// Nearest-rank percentile of sorted values.
+fn pct(sorted: &[u64], p: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let rank = libm::ceil(p / 100.0 * sorted.len() as f64).max(1.0) as usize;
+    sorted[rank.min(sorted.len()) - 1]
+}
+
+/// Fault kinds in order of first appearance (the campaign's order).
+fn kinds(rows: &[Row]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in rows {
+        if !out.contains(&r.fault) {
+            out.push(r.fault.clone());
+        }
+    }
+    out
+}
+
+/// (fault, magnitude label) in order of first appearance, with counts per outcome.
+fn matrix(rows: &[Row]) -> Vec<((String, String), [usize; 7])> {
+    let mut out: Vec<((String, String), [usize; 7])> = Vec::new();
+    for r in rows {
+        let key = (r.fault.clone(), mag_label(r.magnitude));
+        let i = OUTCOMES.iter().position(|o| *o == r.outcome).unwrap_or(6);
+        match out.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, c)) => c[i] += 1,
+            None => {
+                let mut c = [0; 7];
+                c[i] = 1;
+                out.push((key, c));
+            }
+        }
+    }
+    out
+}
+
+fn opt<T: ToString>(v: &Option<T>) -> String {
+    v.as_ref().map_or("-".to_string(), |x| x.to_string())
+}
+
+fn num(v: Option<f64>, prec: usize) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.prec$}"))
+}
+
+/// Writes `summary.md` and the plots into `dir`; returns the files written (relative).
+pub fn write_summary(dir: &Path, info: &ShardInfo, rows: &[Row]) -> Result<Vec<String>, CliError> {
+    let plots = dir.join("plots");
+    std::fs::create_dir_all(&plots)
+        .map_err(|e| CliError::infra(format!("{}: {e}", plots.display())))?;
+    plot_outcomes(&plots.join("outcomes.svg"), &info.campaign, rows)?;
+    plot_latency(&plots.join("latency.svg"), &info.campaign, rows)?;
+    let md = markdown(info, rows);
+    let p = dir.join("summary.md");
+    std::fs::write(&p, md).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))?;
+    Ok(vec![
+        "summary.md".into(),
+        "plots/outcomes.svg".into(),
+        "plots/latency.svg".into(),
+    ])
+}
+
+/// The totals per outcome, in [`OUTCOMES`] order.
+pub fn totals(rows: &[Row]) -> [usize; 7] {
+    let mut t = [0; 7];
+    for r in rows {
+        t[OUTCOMES.iter().position(|o| *o == r.outcome).unwrap_or(6)] += 1;
+    }
+    t
+}
+
+fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# Campaign `{}`\n", info.campaign);
+    if !info.description.is_empty() {
+        let _ = writeln!(m, "{}\n", info.description);
+    }
+    let scope = match info.shard {
+        Some([i, n]) => format!("shard {i} of {n}: {} entries", info.entry_ids.len()),
+        None if info.entry_ids.len() == info.entries_total => {
+            "every entry (unsharded or merged)".to_string()
+        }
+        None => format!("{} entries", info.entry_ids.len()),
+    };
+    let _ = writeln!(m, "| | |\n|---|---|");
+    let _ = writeln!(m, "| campaign sha256 | `{}` |", info.campaign_sha256);
+    let _ = writeln!(m, "| mode | {} |", info.mode);
+    let _ = writeln!(m, "| seed | {} |", info.seed);
+    let _ = writeln!(
+        m,
+        "| entries | {} of {} ({scope}) |",
+        rows.len(),
+        info.entries_total
+    );
+    let _ = writeln!(
+        m,
+        "| tolerated bound | {} deg after the fault |",
+        info.tolerated_error_max_deg
+    );
+    let _ = writeln!(m, "| revision | {} |\n", info.revision);
+    let t = totals(rows);
+    let _ = writeln!(m, "## Outcomes\n");
+    let _ = writeln!(m, "| outcome | entries |\n|---|---:|");
+    for (o, n) in OUTCOMES.iter().zip(t) {
+        if n > 0 {
+            let _ = writeln!(m, "| {o} | {n} |");
+        }
+    }
+    let trips = rows.iter().filter(|r| r.trip_tick.is_some()).count();
+    let _ = writeln!(
+        m,
+        "\n{trips} entries tripped the interlock; each is listed below with its layer, ticks and latency.\n"
+    );
+
+    let _ = writeln!(m, "## Outcome matrix (fault kind x magnitude)\n");
+    let _ = write!(m, "| fault | magnitude | entries |");
+    for o in OUTCOMES {
+        let _ = write!(m, " {o} |");
+    }
+    let _ = write!(m, "\n|---|---:|---:|");
+    for _ in OUTCOMES {
+        let _ = write!(m, "---:|");
+    }
+    m.push('\n');
+    for ((fault, mag), c) in matrix(rows) {
+        let n: usize = c.iter().sum();
+        let _ = write!(m, "| {fault} | {mag} | {n} |");
+        for x in c {
+            let _ = write!(
+                m,
+                " {} |",
+                if x == 0 { String::new() } else { x.to_string() }
+            );
+        }
+        m.push('\n');
+    }
+
+    let _ = writeln!(
+        m,
+        "\n## Detection latency per fault kind (ticks: trip tick - fault tick)\n"
+    );
+    let _ = writeln!(
+        m,
+        "| fault | entries | tripped | with latency | min | median | p90 | max | first layers |\n|---|---:|---:|---:|---:|---:|---:|---:|---|"
+    );
+    for k in kinds(rows) {
+        let of_kind: Vec<&Row> = rows.iter().filter(|r| r.fault == k).collect();
+        let tripped: Vec<&&Row> = of_kind.iter().filter(|r| r.trip_tick.is_some()).collect();
+        let mut lat: Vec<u64> = tripped
+            .iter()
+            .filter_map(|r| r.detection_latency_ticks)
+            .collect();
+        lat.sort_unstable();
+        let mut layers: BTreeMap<String, usize> = BTreeMap::new();
+        for r in &tripped {
+            *layers
+                .entry(r.layer.clone().unwrap_or_else(|| "?".into()))
+                .or_default() += 1;
+        }
+        let layers = layers
+            .iter()
+            .map(|(l, n)| format!("{l} {n}"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let stat = |v: Option<u64>| v.map_or("-".to_string(), |x| x.to_string());
+        let has = !lat.is_empty();
+        let _ = writeln!(
+            m,
+            "| {k} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            of_kind.len(),
+            tripped.len(),
+            lat.len(),
+            stat(has.then(|| lat[0])),
+            stat(has.then(|| pct(&lat, 50.0))),
+            stat(has.then(|| pct(&lat, 90.0))),
+            stat(lat.last().copied()),
+            if layers.is_empty() {
+                "-".into()
+            } else {
+                layers
+            },
+        );
+    }
+
+    let _ = writeln!(m, "\n## Every trip\n");
+    if trips == 0 {
+        let _ = writeln!(m, "No entry tripped the interlock.");
+    } else {
+        let _ = writeln!(
+            m,
+            "| entry | fault | magnitude | t_inject_s | outcome | layer | reason | fault tick | trip tick | latency (ticks) | attribution | events |\n|---:|---|---:|---:|---|---|---|---:|---:|---:|---|---:|"
+        );
+        for r in rows.iter().filter(|r| r.trip_tick.is_some()) {
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.entry_id,
+                r.fault,
+                mag_label(r.magnitude),
+                opt(&r.t_inject_s),
+                r.outcome,
+                opt(&r.layer),
+                opt(&r.reason),
+                opt(&r.fault_tick),
+                opt(&r.trip_tick),
+                opt(&r.detection_latency_ticks),
+                opt(&r.attribution),
+                r.trips,
+            );
+        }
+    }
+
+    let bad: Vec<&Row> = rows
+        .iter()
+        .filter(|r| matches!(r.outcome.as_str(), "missed" | "failed" | "error"))
+        .collect();
+    let _ = writeln!(m, "\n## Missed, failed and errors\n");
+    if bad.is_empty() {
+        let _ = writeln!(m, "None.");
+    } else {
+        let _ = writeln!(
+            m,
+            "| entry | fault | magnitude | t_inject_s | outcome | max error after fault (deg) | max hold error (deg) | max chamber pressure (bar) | final surface (deg) | error |\n|---:|---|---:|---:|---|---:|---:|---:|---:|---|"
+        );
+        for r in bad {
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.entry_id,
+                r.fault,
+                mag_label(r.magnitude),
+                opt(&r.t_inject_s),
+                r.outcome,
+                num(r.max_error_after_fault_deg, 3),
+                num(r.max_hold_error_deg, 3),
+                num(r.max_chamber_pressure_bar, 1),
+                num(r.final_surface_angle_deg, 2),
+                r.error.replace('|', "/"),
+            );
+        }
+    }
+    let _ = writeln!(
+        m,
+        "\n## Plots\n\n![outcome matrix](plots/outcomes.svg)\n\n![detection latency](plots/latency.svg)\n"
+    );
+    let _ = writeln!(
+        m,
+        "## Outcomes defined\n\n\
+         - `detected`: a fault entry whose interlock tripped at or after the injection tick.\n\
+         - `tolerated`: a fault entry, no trip, and the controlled variable stayed within the tolerated bound \
+         of its set point from the injection to the end.\n\
+         - `missed`: a fault entry, no trip, and the bound was exceeded.\n\
+         - `false_trip`: a trip before the injection, or in an entry without a fault.\n\
+         - `nominal` / `failed`: an entry without a fault, no trip, its scenario's expectations met / not met.\n\
+         - `error`: the entry could not run (its row says why).\n\n\
+         Rows: `results.csv` / `results.json`; pressures are absolute, in bar."
+    );
+    m
+}
+
+fn plot_err(path: &Path, e: &dyn std::fmt::Display) -> CliError {
+    CliError::infra(format!("plot {}: {e}", path.display()))
+}
+
+/// A heat map: one row per (fault, magnitude), one column per outcome, the count in each cell.
+fn plot_outcomes(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliError> {
+    let mx = matrix(rows);
+    let err = |e: &dyn std::fmt::Display| plot_err(path, e);
+    let row_h = 22i32;
+    let (left, top, col_w) = (330i32, 90i32, 100i32);
+    let width = (left + col_w * OUTCOMES.len() as i32 + 30) as u32;
+    let height = (top + row_h * mx.len().max(1) as i32 + 30) as u32;
+    let root = SVGBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let title = format!("{campaign}: outcome per fault kind and magnitude");
+    root.draw(&Text::new(title, (10, 12), (FONT, 22).into_font()))
+        .map_err(|e| err(&e))?;
+    let maxc = mx
+        .iter()
+        .flat_map(|(_, c)| c.iter().copied())
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    for (j, o) in OUTCOMES.iter().enumerate() {
+        let x = left + col_w * j as i32;
+        root.draw(&Text::new(*o, (x + 6, top - 24), (FONT, 15).into_font()))
+            .map_err(|e| err(&e))?;
+    }
+    for (i, ((fault, mag), c)) in mx.iter().enumerate() {
+        let y = top + row_h * i as i32;
+        root.draw(&Text::new(
+            format!("{fault} {mag}"),
+            (8, y + 4),
+            (FONT, 14).into_font(),
+        ))
+        .map_err(|e| err(&e))?;
+        for (j, n) in c.iter().enumerate() {
+            let x = left + col_w * j as i32;
+            let base = OUTCOME_COLORS[j];
+            let a = if *n == 0 {
+                0.0
+            } else {
+                0.25 + 0.75 * *n as f64 / maxc as f64
+            };
+            let mix = |c: u8| (255.0 - a * (255.0 - f64::from(c))) as u8;
+            let fill = RGBColor(mix(base.0), mix(base.1), mix(base.2));
+            root.draw(&Rectangle::new(
+                [(x, y), (x + col_w - 2, y + row_h - 2)],
+                fill.filled(),
+            ))
+            .map_err(|e| err(&e))?;
+            if *n > 0 {
+                root.draw(&Text::new(
+                    n.to_string(),
+                    (x + col_w / 2 - 6, y + 4),
+                    (FONT, 14).into_font(),
+                ))
+                .map_err(|e| err(&e))?;
+            }
+        }
+    }
+    root.present().map_err(|e| err(&e))
+}
+
+/// Every detection latency, one row per fault kind (points), with the median marked.
+fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliError> {
+    let err = |e: &dyn std::fmt::Display| plot_err(path, e);
+    let per_kind: Vec<(String, Vec<u64>)> = kinds(rows)
+        .into_iter()
+        .map(|k| {
+            let mut v: Vec<u64> = rows
+                .iter()
+                .filter(|r| r.fault == k)
+                .filter_map(|r| r.detection_latency_ticks)
+                .collect();
+            v.sort_unstable();
+            (k, v)
+        })
+        .filter(|(_, v)| !v.is_empty())
+        .collect();
+    let n = per_kind.len().max(1);
+    let height = (160 + 28 * n) as u32;
+    let root = SVGBackend::new(path, (1200, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let body = root
+        .titled(
+            &format!("{campaign}: detection latency per fault kind"),
+            (FONT, 22).into_font(),
+        )
+        .map_err(|e| err(&e))?;
+    let max_lat = per_kind
+        .iter()
+        .filter_map(|(_, v)| v.last().copied())
+        .max()
+        .unwrap_or(10)
+        .max(1) as f64;
+    let names: Vec<String> = per_kind.iter().map(|(k, _)| k.clone()).collect();
+    let label = move |y: &f64| {
+        let i = libm::round(*y);
+        if (y - i).abs() < 1e-6 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let mut chart = ChartBuilder::on(&body)
+        .margin(12)
+        .margin_right(40)
+        .x_label_area_size(50)
+        .y_label_area_size(280)
+        .build_cartesian_2d(-0.02 * max_lat..max_lat * 1.05, -0.5..(n as f64 - 0.5))
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("detection latency, ticks (trip tick - fault tick)")
+        .y_labels(2 * n + 1)
+        .y_label_formatter(&label)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (_, v)) in per_kind.iter().enumerate() {
+        let y = i as f64;
+        chart
+            .draw_series(v.iter().enumerate().map(|(j, &l)| {
+                // A small deterministic vertical jitter keeps equal latencies visible as a count.
+                let dy = ((j % 7) as f64 - 3.0) * 0.05;
+                Circle::new((l as f64, y + dy), 3, OUTCOME_COLORS[0].mix(0.7).filled())
+            }))
+            .map_err(|e| err(&e))?;
+        let med = pct(v, 50.0) as f64;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(med, y - 0.4), (med, y + 0.4)],
+                RGBColor(214, 39, 40).stroke_width(3),
+            )))
+            .map_err(|e| err(&e))?;
+    }
+    if per_kind.is_empty() {
+        body.draw(&Text::new(
+            "no detection in these entries",
+            (40, 40),
+            (FONT, 18).into_font(),
+        ))
+        .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let v = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10];
+        assert_eq!(pct(&v, 50.0), 5);
+        assert_eq!(pct(&v, 90.0), 9);
+        assert_eq!(pct(&v, 100.0), 10);
+        assert_eq!(pct(&[7], 90.0), 7);
+    }
+}
