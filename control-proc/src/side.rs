@@ -24,6 +24,7 @@
 //!   [`ControlSide::step`] / [`ControlSide::skip`] at the first tick at or after each reset tick; a reset
 //!   published by the supervisor is applied by the process through the same call.
 
+use rt_core::contract::interlock::InterlockPolicy;
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{plant_flags, CommandsV1, SensorsV1};
 use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
@@ -190,6 +191,11 @@ impl ControlSide {
             standby_at: None,
             reset_at: None,
         })
+    }
+
+    /// The scenario's interlock policy.
+    pub fn policy(&self) -> &InterlockPolicy {
+        &self.scenario.interlock
     }
 
     /// The scenario's process faults (the plan the process executes in real time).

@@ -6,17 +6,32 @@
 //! re-anchors); a sample not there yet is waited for in short sleeps for at most one period, then the tick
 //! is skipped; after a stall of its own it skips to the newest sample. Lockstep waits for each sample with a
 //! bounded timeout.
+//!
+//! Faults of the scenario's plan (`ProcessFaultPlan`) that the controller's end of a channel suffers are
+//! executed here on their ticks. Real time: an overrun sleeps past the plant's release of the next tick
+//! before publishing (a real deadline miss, never a busy loop), a dropped command is computed and recorded
+//! but not sent, a delayed one waits in a preallocated queue. Lockstep: the ticks the controller does not
+//! answer ([`LogicalTick`]) are not waited for; every command computed is published (the plant applies
+//! the arrival twin itself).
+//!
+//! The interlock (real time only; lockstep has no wall-clock deadlines): every 10 ticks the supervisor's
+//! word is read; a newly latched interlock puts the controller in standby, a reset (`reset_seq` moved)
+//! resets it; a supervisor heartbeat that has not moved for `supervisor_deadline_ms` (measured from the
+//! end of the controller's own last late wake-up, so a stall that froze everyone does not count), or the
+//! death signal (SIGTERM with a new parent), makes it publish the safe command and the Safe status with
+//! reason `supervisor-lost`, and exit with code 0.
 
 use control_proc::side::{
-    commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS,
+    commands_payload, sensor_input_from_payload, ControlSide, LogicalTick, CONTROL_COLUMNS,
 };
-use control_proc::OperatingPoint;
+use control_proc::signals::CommandOutput;
+use control_proc::{FaultCode, OperatingPoint};
 use latency::LatencyHist;
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    command_flags, CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV2,
-    SupervisorCommand,
+    command_flags, CommandsV1, InterlockReason, InterlockV1, ProcessRole, ProcessState, SensorsV1,
+    StatusV2, SupervisorCommand,
 };
 use rt_core::contract::run_config::{RunConfig, RunMode};
 use rt_core::contract::scenario::Scenario;
@@ -24,7 +39,7 @@ use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::exec::executor::{ExecConfig, Executor};
 use rt_core::exec::schedule::StallPolicy;
 use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPolicy};
-use rt_core::process;
+use rt_core::process::{self, SupervisorWatch};
 use rt_core::shm_ring::RingWriter;
 
 const STATUS_EVERY_TICKS: u64 = 10;
@@ -34,6 +49,14 @@ const LOCKSTEP_SPIN_NS: u64 = 50_000;
 const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
 /// Real time: a late sample is polled in sleeps of this length (never a spin at SCHED_FIFO).
 const LATE_SAMPLE_SLEEP_NS: u64 = 10_000;
+/// Real time: after the first period, a sample still missing is polled in steps of this fraction of T.
+const MISSING_SAMPLE_STEP_DIV: u64 = 4;
+/// Real time: a wait of one period that took more than this many periods was the controller's own stall.
+const OWN_STALL_PERIODS: u64 = 2;
+/// Real time: an injected overrun publishes this fraction of T after the next release (plant's or own).
+const OVERRUN_PAST_DIV: u64 = 4;
+/// Commands held back by a `sample_delay` (at most 100 ticks of delay, one command a tick).
+const DELAY_QUEUE: usize = 128;
 const ROW_LEN: usize = 1 + CONTROL_COLUMNS.len();
 
 fn main() {
@@ -84,6 +107,8 @@ fn run() -> Result<(), String> {
             w.sort_unstable();
             w
         },
+        word: None,
+        delayed: Box::new([None; DELAY_QUEUE]),
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -91,17 +116,25 @@ fn run() -> Result<(), String> {
     let anchor = process::wait_for_start(&mut ports.interlock, cfg.start_timeout_ns)?;
     let outcome = match cfg.mode {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
-        RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
-    };
-    let final_state = if outcome.is_ok() {
-        ProcessState::Exited
-    } else {
-        ProcessState::Fault
+        RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports).map(|()| End::Finished),
     };
     let last = ports.status_msg.tick;
-    ports.publish_status(final_state, last)?;
+    match outcome {
+        // The Safe status (reason supervisor-lost) was the last word; nobody is left to read another.
+        Ok(End::SupervisorLost) => {}
+        Ok(End::Finished) => ports.publish_status(ProcessState::Exited, last)?,
+        Err(_) => ports.publish_status(ProcessState::Fault, last)?,
+    }
     ports.ring.close();
-    outcome
+    outcome.map(|_| ())
+}
+
+/// How a run ended without an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    Finished,
+    /// The supervisor was lost: the safe command and the Safe status were published.
+    SupervisorLost,
 }
 
 struct Ports {
@@ -113,6 +146,11 @@ struct Ports {
     status_msg: StatusV2,
     /// Ticks whose command is computed but not sent (injected misses), sorted.
     withhold: Vec<u64>,
+    /// The newest word of the supervisor.
+    word: Option<InterlockV1>,
+    /// Commands held back by a `sample_delay`: (tick of the controller's processing at which each is
+    /// sent, the command). Preallocated; the loop never allocates.
+    delayed: Box<[Option<(u64, CommandsV1)>; DELAY_QUEUE]>,
 }
 
 impl Ports {
@@ -127,8 +165,91 @@ impl Ports {
         self.status.send(s).map(|_| ()).map_err(|e| e.to_string())
     }
 
+    fn refresh_word(&mut self) -> Option<&InterlockV1> {
+        if let Ok(Some(w)) = self.interlock.latest() {
+            self.word = Some(w);
+        }
+        self.word.as_ref()
+    }
+
     fn supervisor_says_stop(&mut self) -> bool {
-        matches!(self.interlock.latest(), Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32())
+        matches!(self.refresh_word(), Some(m) if m.command == SupervisorCommand::Stop.as_u32())
+    }
+
+    fn send(&mut self, msg: &CommandsV1) -> Result<(), String> {
+        self.commands
+            .send(msg)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+
+    /// Holds `msg` back until the controller processes tick `due`; a full queue sends its earliest first.
+    fn delay(&mut self, due: u64, msg: CommandsV1) -> Result<(), String> {
+        if !self.delayed.iter().any(Option::is_none) {
+            let earliest = self
+                .delayed
+                .iter()
+                .enumerate()
+                .filter_map(|(i, e)| e.map(|(d, _)| (d, i)))
+                .min();
+            if let Some((_, i)) = earliest {
+                if let Some((_, m)) = self.delayed[i].take() {
+                    self.send(&m)?;
+                }
+            }
+        }
+        if let Some(slot) = self.delayed.iter_mut().find(|e| e.is_none()) {
+            *slot = Some((due, msg));
+        }
+        Ok(())
+    }
+
+    /// Sends the held-back commands whose time has come (due at or before tick `k`), in tick order.
+    fn send_due(&mut self, k: u64) -> Result<(), String> {
+        loop {
+            let next = self
+                .delayed
+                .iter()
+                .enumerate()
+                .filter_map(|(i, e)| e.filter(|(d, _)| *d <= k).map(|(_, m)| (m.tick, i)))
+                .min();
+            let Some((_, i)) = next else {
+                return Ok(());
+            };
+            if let Some((_, mut m)) = self.delayed[i].take() {
+                m.publish_ns = MonotonicClock.now_ns();
+                self.send(&m)?;
+            }
+        }
+    }
+
+    /// The controller's own latch into the status.
+    fn note_latch(&mut self, side: &ControlSide) {
+        let s = &mut self.status_msg;
+        match side.trip() {
+            Some((code, fault_tick, trip_tick)) => {
+                s.fault_code = u32::from(code.code());
+                s.fault_tick = fault_tick;
+                s.trip_tick = trip_tick;
+                s.safe_reason = InterlockReason::ControllerFault.as_u32();
+            }
+            None if s.safe_reason != InterlockReason::SupervisorLost.as_u32() => {
+                s.fault_code = 0;
+                s.fault_tick = 0;
+                s.trip_tick = 0;
+                s.safe_reason = 0;
+            }
+            None => {}
+        }
+    }
+
+    /// The state to report: Safe while the controller's own latch holds.
+    fn state(&self, side: &ControlSide) -> ProcessState {
+        if side.trip().is_some() {
+            ProcessState::Safe
+        } else {
+            ProcessState::Running
+        }
     }
 }
 
@@ -181,26 +302,111 @@ fn build_controller(cfg: &RunConfig) -> Result<ControlSide, String> {
     .map_err(|e| e.to_string())
 }
 
-/// Answers y_k: u_k published (unless withheld: an injected miss), the record written.
+/// The command flags of u.
+fn flags_of(side: &ControlSide, u: &CommandOutput, skipped_before: bool) -> u32 {
+    let mut f = 0;
+    if skipped_before {
+        f |= command_flags::SKIPPED_BEFORE;
+    }
+    if u.fault != FaultCode::None || !u.drive_enable {
+        f |= command_flags::SAFE_STATE;
+    }
+    if side.interlock_latched() {
+        f |= command_flags::INTERLOCK_LATCHED;
+    }
+    f
+}
+
+/// Computes u_k from y_k and writes the record; returns the command as it travels (not sent yet).
 #[inline]
-fn answer(
+fn compute(
     side: &mut ControlSide,
     ports: &mut Ports,
     y: &SensorsV1,
-    flags: u32,
+    skipped_before: bool,
     row: &mut [f64; ROW_LEN],
-) -> Result<(), String> {
+) -> CommandsV1 {
     let k = y.tick;
     let input = sensor_input_from_payload(y, side.atmospheric_pa());
     let u = side.step(k, &input);
-    let msg = commands_payload(&u, MonotonicClock.now_ns(), flags);
-    if ports.withhold.binary_search(&k).is_err() {
-        ports.commands.send(&msg).map_err(|e| e.to_string())?;
-    }
+    let flags = flags_of(side, &u, skipped_before);
     row[0] = k as f64;
     side.record(k, &input, &u, &mut row[1..]);
     ports.ring.push(row);
+    commands_payload(&u, MonotonicClock.now_ns(), flags)
+}
+
+/// Sends u_k unless withheld (an injected miss of the run configuration).
+#[inline]
+fn publish(ports: &mut Ports, msg: &CommandsV1) -> Result<(), String> {
+    if ports.withhold.binary_search(&msg.tick).is_err() {
+        ports.send(msg)?;
+    }
     Ok(())
+}
+
+/// The safe command tagged `k` (drive off, mode valve to damping).
+fn send_safe(side: &ControlSide, ports: &mut Ports, k: u64) -> Result<(), String> {
+    let u = side.safe_command(k);
+    let mut flags = command_flags::SAFE_STATE;
+    if side.interlock_latched() {
+        flags |= command_flags::INTERLOCK_LATCHED;
+    }
+    ports.send(&commands_payload(&u, MonotonicClock.now_ns(), flags))
+}
+
+/// The supervisor is lost at tick `k`: the safe command, then the Safe status with its reason.
+fn supervisor_lost(side: &ControlSide, ports: &mut Ports, k: u64) -> Result<End, String> {
+    send_safe(side, ports, k)?;
+    ports.status_msg.safe_reason = InterlockReason::SupervisorLost.as_u32();
+    ports.publish_status(ProcessState::Safe, k)?;
+    eprintln!("eha-control: the supervisor was lost: safe command published at tick {k}, exiting");
+    Ok(End::SupervisorLost)
+}
+
+/// What a look at the supervisor decided.
+enum Look {
+    Carry,
+    Stop,
+    Lost,
+}
+
+/// Real time: the supervisor's word at tick `k` (stop, latch, reset, heartbeat deadline), and the death
+/// signal.
+fn look_at_supervisor(
+    side: &mut ControlSide,
+    ports: &mut Ports,
+    watch: &mut SupervisorWatch,
+    parent: u32,
+    k: u64,
+    own_late_until_ns: u64,
+) -> Look {
+    if process::stop_requested() {
+        // The death signal comes with a new parent; any other SIGTERM/SIGINT is a stop.
+        return if process::parent_pid() != parent {
+            Look::Lost
+        } else {
+            Look::Stop
+        };
+    }
+    let w = ports.refresh_word().copied();
+    let ev = watch.observe(w.as_ref(), MonotonicClock.now_ns(), own_late_until_ns);
+    if ev.stop {
+        return Look::Stop;
+    }
+    if ev.reset {
+        side.reset(k);
+        side.set_interlock(k, false);
+        ports.status_msg.reset_seq_seen = watch.reset_seq() as u32;
+    }
+    if ev.latched {
+        side.set_interlock(k, true);
+    }
+    if ev.lost {
+        Look::Lost
+    } else {
+        Look::Carry
+    }
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports) -> Result<(), String> {
@@ -216,19 +422,31 @@ fn run_lockstep(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports) -> R
         {
             return Err(format!("stopped at tick {k}"));
         }
-        let (lookup, _) = ports
-            .sensors
-            .wait_tick(k, &policy)
-            .map_err(|e| e.to_string())?;
-        let y = lookup.found.ok_or_else(|| {
-            format!(
-                "lockstep: sample y_{k} did not arrive within {} ms",
-                cfg.lockstep_timeout_ns / 1_000_000
-            )
-        })?;
-        answer(side, ports, &y, 0, &mut row)?;
+        match side.logical_tick(k) {
+            // Killed or hung (the twin): nothing runs, nothing is counted or recorded.
+            LogicalTick::Frozen => {}
+            // y_k never comes: not waited for; the tick counts towards the stale-sample trip.
+            LogicalTick::Skip => {
+                side.skip(k);
+            }
+            LogicalTick::Answer => {
+                let (lookup, _) = ports
+                    .sensors
+                    .wait_tick(k, &policy)
+                    .map_err(|e| e.to_string())?;
+                let y = lookup.found.ok_or_else(|| {
+                    format!(
+                        "lockstep: sample y_{k} did not arrive within {} ms",
+                        cfg.lockstep_timeout_ns / 1_000_000
+                    )
+                })?;
+                let msg = compute(side, ports, &y, false, &mut row);
+                publish(ports, &msg)?;
+            }
+        }
         if k % STATUS_EVERY_TICKS == 0 {
-            ports.publish_status(ProcessState::Running, k)?;
+            ports.note_latch(side);
+            ports.publish_status(ports.state(side), k)?;
         }
     }
     Ok(())
@@ -239,7 +457,7 @@ fn run_realtime(
     side: &mut ControlSide,
     ports: &mut Ports,
     anchor: u64,
-) -> Result<(), String> {
+) -> Result<End, String> {
     let period = cfg.period_ns;
     let exec_cfg = ExecConfig::new(period)
         .with_phase_ns(cfg.controller_phase_ns)
@@ -248,33 +466,85 @@ fn run_realtime(
     exec.start(anchor, 0, Some(cfg.ticks));
     // A late sample: short sleeps for at most one period (DESIGN.md section 2), then the tick is skipped.
     let late_wait = WaitPolicy::sleeping(LATE_SAMPLE_SLEEP_NS, period);
-    // Then the next sample is waited for as long as the plant may stall (its own re-anchor covers it).
-    let next_wait = WaitPolicy::sleeping(period / 2, cfg.lockstep_timeout_ns);
+    // Then the next samples are waited for a period at a time (each period without one is a skip), for as
+    // long as the plant may stall (its own re-anchor covers it).
+    let missing_wait = WaitPolicy::sleeping(period / MISSING_SAMPLE_STEP_DIV, period);
     let mut row = [0.0; ROW_LEN];
     let mut wake_max = 0u64;
     let mut answered = 0u64;
-    let mut skipped_before = false;
+    let mut miss_run = 0u64;
     // Preallocated: recording allocates nothing.
     let mut age = LatencyHist::new(HIST_HIGHEST_NS);
     let start_wall = std::time::SystemTime::now();
     let start_mono = MonotonicClock.now_ns();
-    while let Some(tick) = exec.next_tick() {
+    let parent = process::parent_pid();
+    let deadline_ns = u64::from(side.policy().supervisor_deadline_ms) * 1_000_000;
+    let mut watch = SupervisorWatch::new(deadline_ns, start_mono);
+    // End of the controller's own newest late wake-up (a stall that froze everyone).
+    let mut late_until = 0u64;
+    let mut next_look = 0u64;
+    let mut next_status = 0u64;
+    let mut end = End::Finished;
+    'ticks: while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
-        if process::stop_requested()
-            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
-        {
-            return Err(format!("stopped at tick {k}"));
+        if tick.wake_latency_ns >= period {
+            late_until = MonotonicClock.now_ns();
         }
+        // Commands held back whose time has come go first.
+        ports.send_due(k)?;
+        if k >= next_look || process::stop_requested() {
+            next_look = k + STATUS_EVERY_TICKS;
+            match look_at_supervisor(side, ports, &mut watch, parent, k, late_until) {
+                Look::Carry => {}
+                Look::Stop => {
+                    send_safe(side, ports, k)?;
+                    return Err(format!("stopped at tick {k}"));
+                }
+                Look::Lost => {
+                    end = supervisor_lost(side, ports, k)?;
+                    break 'ticks;
+                }
+            }
+        }
+        let mut skipped_before = tick.skipped_before > 0;
         let mut sample = newest_from(ports, k, None)?;
-        if sample.is_none() {
-            sample = newest_from(ports, k, Some(&late_wait))?;
-        }
-        if sample.is_none() {
-            // y_k did not come within a period: k is skipped; answer the next sample when it comes.
+        // Wait for y_j (or a newer one) a period at a time; each period without one skips tick j.
+        let mut j = k;
+        let mut waited_ns = 0u64;
+        while sample.is_none() {
+            let policy = if j == k { &late_wait } else { &missing_wait };
+            let t0 = MonotonicClock.now_ns();
+            sample = newest_from(ports, j, Some(policy))?;
+            let t1 = MonotonicClock.now_ns();
+            if sample.is_some() {
+                break;
+            }
             skipped_before = true;
-            if k + 1 < cfg.ticks {
-                sample = newest_from(ports, k + 1, Some(&next_wait))?;
+            if t1.saturating_sub(t0) > OWN_STALL_PERIODS * period {
+                // The controller itself was stalled in that wait: not the sample's staleness.
+                late_until = t1;
+            } else if side.skip(j) {
+                // The stale-sample monitor latched: tell the plant, if it still listens.
+                send_safe(side, ports, j)?;
+            }
+            waited_ns += t1.saturating_sub(t0);
+            j += 1;
+            if j >= cfg.ticks || waited_ns >= cfg.lockstep_timeout_ns {
+                break;
+            }
+            if (j - k) % STATUS_EVERY_TICKS == 0 {
+                match look_at_supervisor(side, ports, &mut watch, parent, j, late_until) {
+                    Look::Carry => {}
+                    Look::Stop => {
+                        send_safe(side, ports, j)?;
+                        return Err(format!("stopped at tick {j}"));
+                    }
+                    Look::Lost => {
+                        end = supervisor_lost(side, ports, j)?;
+                        break 'ticks;
+                    }
+                }
             }
         }
         if let Some(y) = sample {
@@ -284,20 +554,34 @@ fn run_realtime(
             exec.skip_to(y.tick + 1);
             // How old the sample is when used.
             age.record(MonotonicClock.now_ns().saturating_sub(y.publish_ns));
-            let flags = if skipped_before || tick.skipped_before > 0 {
-                command_flags::SKIPPED_BEFORE
-            } else {
-                0
-            };
-            answer(side, ports, &y, flags, &mut row)?;
+            let mut msg = compute(side, ports, &y, skipped_before, &mut row);
             answered += 1;
-            skipped_before = false;
             // Follow the plant: tick y.tick + 1 releases at y's release + T + phase.
             if y.release_ns > 0 {
                 exec.set_anchor(y.release_ns.saturating_sub(y.tick * period));
             }
+            let jy = y.tick;
+            let plan = side.plan();
+            if plan.command_dropped(jy) {
+                // Computed and recorded, never sent.
+            } else if plan.command_delay(jy) > 0 {
+                ports.delay(jy + plan.command_delay(jy), msg)?;
+            } else {
+                if plan.overrun_at(jy) {
+                    // A real deadline miss: sleep past both the plant's release of tick j+1 and the
+                    // controller's own next release, then publish.
+                    let plant_next = y.release_ns.saturating_add(period);
+                    let own_next = exec.timeline().release_ns(tick.index + 1);
+                    let until = plant_next.max(own_next) + period / OVERRUN_PAST_DIV;
+                    MonotonicClock.sleep_until_ns(until);
+                    msg.publish_ns = MonotonicClock.now_ns();
+                }
+                publish(ports, &msg)?;
+            }
         }
-        if k % STATUS_EVERY_TICKS == 0 {
+        if k >= next_status {
+            // At 1 kHz on the ticks run (the index jumps over skipped ones).
+            next_status = k + STATUS_EVERY_TICKS;
             let c = exec.counters();
             let s = &mut ports.status_msg;
             // Every tick before the next one is answered or skipped.
@@ -306,9 +590,18 @@ fn run_realtime(
             s.stalls = c.stalls;
             s.stall_ns_total = c.stall_ns_total;
             s.wake_latency_ns_max = wake_max;
-            ports.publish_status(ProcessState::Running, k)?;
+            s.wake_latency_ns_last = tick.wake_latency_ns;
+            s.miss_run = miss_run;
+            ports.note_latch(side);
+            ports.publish_status(ports.state(side), k)?;
         }
+        let overruns = exec.counters().overruns;
         exec.finish(&tick);
+        miss_run = if exec.counters().overruns > overruns {
+            miss_run + 1
+        } else {
+            0
+        };
     }
     let c = *exec.counters();
     let s = &mut ports.status_msg;
@@ -316,6 +609,7 @@ fn run_realtime(
     s.overruns = c.overruns;
     s.stalls = c.stalls;
     s.stall_ns_total = c.stall_ns_total;
+    s.miss_run = miss_run;
     s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
     let length =
@@ -330,7 +624,8 @@ fn run_realtime(
             ("exec", exec.exec_hist()),
             ("sample_age", &age),
         ],
-    )
+    )?;
+    Ok(end)
 }
 
 /// The sample of tick `k`, or the newest newer one (the controller fell behind: it answers the newest);
