@@ -8,8 +8,10 @@
 //! on the physics from t_k on (the interval [t_k, t_{k+1}) is the first it changes); the first sample that
 //! shows it is y_{k+1}. It knows nothing about processes or clocks.
 
+use rt_core::contract::interlock::{CommandWatchdog, InterlockPolicy, Latch, Trip};
 use rt_core::contract::params::EhaParams;
-use rt_core::contract::process_faults::ProcessFaultKind;
+use rt_core::contract::payloads::{plant_flags, InterlockLayer, InterlockReason};
+use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
 use rt_core::contract::scenario::{tick_of, PositionFeedback, Scenario};
 
 use crate::faults::PlantFault;
@@ -88,7 +90,16 @@ pub const PLANT_COLUMNS: &[&str] = &[
     "elevator_angle_meas_deg",
     "omega_motor_meas_rad_s",
     "plant_fault_mask",
+    "safe_state",
+    "watchdog_late_run",
+    "plant_latch_reason",
+    "plant_trip_now",
+    "interlock_external",
+    "plant_reset",
 ];
+
+/// Most trips one run records per layer (more are counted, not kept: nothing allocates in the loop).
+pub const MAX_TRIPS: usize = 64;
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -113,6 +124,89 @@ pub struct PlantSide {
     schedule: Vec<ScheduledFault>,
     next_fault: usize,
     trim: TrimSummary,
+    interlock: PlantInterlock,
+}
+
+/// The plant's layer of the interlock: its command watchdog and its supervisor watch latch the plant's own
+/// latch; the supervisor's interlock is held apart (`external`), so each layer's trip is recorded on its
+/// own. The plant is in the safe state while either holds.
+struct PlantInterlock {
+    policy: InterlockPolicy,
+    plan: ProcessFaultPlan,
+    /// Logical twins of process faults and of the supervisor layer (in-process and lockstep); off in real
+    /// time (the real faults happen) and in replay (the schedule says what happened).
+    twins: bool,
+    watchdog: CommandWatchdog,
+    latch: Latch,
+    /// The supervisor's interlock, as applied at this plant.
+    external: bool,
+    /// Pending from the outside for the next step: the supervisor's latch, the supervisor lost, a reset.
+    pending_external: bool,
+    pending_lost: bool,
+    pending_reset: bool,
+    reset_ticks: Vec<u64>,
+    next_reset: usize,
+    /// Twin: supervisor-layer events (tick at which the plant sees the supervisor's latch).
+    twin_external: Vec<u64>,
+    next_twin_external: usize,
+    twin_lost: Option<u64>,
+    plant_dead_from: Option<u64>,
+    received_any: bool,
+    reset_now: bool,
+    /// The reason code of a plant-layer trip recorded at this tick (0: none).
+    trip_now: u32,
+    trips: [Option<Trip>; MAX_TRIPS],
+    trip_count: usize,
+}
+
+impl PlantInterlock {
+    fn new(scenario: &Scenario, period_ns: u64, ticks: u64) -> Result<PlantInterlock, SideError> {
+        let policy = scenario.interlock.clone();
+        let plan = ProcessFaultPlan::from_scenario(scenario, period_ns)
+            .map_err(|message| SideError::Fault { index: 0, message })?;
+        let twin_external = plan
+            .supervisor_twin(&policy, period_ns, ticks)
+            .iter()
+            .map(|e| e.trip_tick)
+            .collect();
+        let reset_ticks = policy.reset_ticks(period_ns).collect();
+        Ok(PlantInterlock {
+            watchdog: CommandWatchdog::new(policy.watchdog_ticks),
+            twin_lost: plan.supervisor_lost_tick(&policy, period_ns),
+            plant_dead_from: plan.plant_killed_at(),
+            policy,
+            plan,
+            twins: true,
+            latch: Latch::default(),
+            external: false,
+            pending_external: false,
+            pending_lost: false,
+            pending_reset: false,
+            reset_ticks,
+            next_reset: 0,
+            twin_external,
+            next_twin_external: 0,
+            received_any: false,
+            reset_now: false,
+            trip_now: 0,
+            trips: [None; MAX_TRIPS],
+            trip_count: 0,
+        })
+    }
+
+    fn record_trip(&mut self, t: Trip) {
+        self.trip_now = t.reason.as_u32();
+        if let Some(slot) = self.trips.get_mut(self.trip_count) {
+            *slot = Some(t);
+        }
+        self.trip_count += 1;
+    }
+
+    fn safe(&self, k: u64) -> bool {
+        self.latch.latched()
+            || self.external
+            || (self.twins && self.plant_dead_from.is_some_and(|d| k >= d))
+    }
 }
 
 /// The plant trimmed so that the *controlled variable* sits at the initial set point: with the position loop
@@ -190,6 +284,8 @@ impl PlantSide {
             });
         }
         schedule.sort_by_key(|s| s.tick);
+        let ticks = tick_of(scenario.duration_s, period_ns).max(1);
+        let interlock = PlantInterlock::new(scenario, period_ns, ticks)?;
         Ok(PlantSide {
             plant,
             scenario: scenario.clone(),
@@ -208,6 +304,7 @@ impl PlantSide {
             schedule,
             next_fault: 0,
             trim,
+            interlock,
         })
     }
 
@@ -230,6 +327,146 @@ impl PlantSide {
         self.applied.drive_enable = false;
         self.applied.mode_valve_active = false;
     }
+
+    /// Real time and replay: no logical twins (the real process faults and the real supervisor act, or the
+    /// recorded schedule replays what they did). The command watchdog and the scenario's resets stay on:
+    /// they are the plant's own logic.
+    pub fn without_twins(mut self) -> PlantSide {
+        self.interlock.twins = false;
+        self
+    }
+    /// The run's process-fault plan (the plant drops its samples where it says so).
+    pub fn plan(&self) -> &ProcessFaultPlan {
+        &self.interlock.plan
+    }
+    /// The run's interlock policy.
+    pub fn policy(&self) -> &InterlockPolicy {
+        &self.interlock.policy
+    }
+    /// The supervisor's interlock is latched: the plant goes safe at the next step.
+    pub fn apply_supervisor_interlock(&mut self) {
+        if !self.interlock.external {
+            self.interlock.pending_external = true;
+        }
+    }
+    /// The plant's supervisor watch fired (heartbeat too old, or the death signal): it trips the plant's
+    /// own latch (reason supervisor-lost) at the next step.
+    pub fn supervisor_lost(&mut self) {
+        self.interlock.pending_lost = true;
+    }
+    /// A reset from the interlock channel: every latch clears at the next step (the watchdog re-arms at the
+    /// next command received).
+    pub fn reset_interlock(&mut self) {
+        self.interlock.pending_reset = true;
+    }
+    /// In the safe state now (any layer's latch).
+    pub fn is_safe(&self, k: u64) -> bool {
+        self.interlock.safe(k)
+    }
+    /// The supervisor's latch is applied here.
+    pub fn external_latched(&self) -> bool {
+        self.interlock.external
+    }
+    /// The plant layer's own latched trip, if any.
+    pub fn own_trip(&self) -> Option<&Trip> {
+        self.interlock.latch.current()
+    }
+    /// Every trip of the plant layer so far (the first [`MAX_TRIPS`]) and how many there were.
+    pub fn trips(&self) -> (impl Iterator<Item = &Trip>, usize) {
+        (
+            self.interlock.trips.iter().flatten(),
+            self.interlock.trip_count,
+        )
+    }
+    /// Resets applied so far.
+    pub fn resets(&self) -> u64 {
+        self.interlock.latch.resets()
+    }
+    /// Consecutive late ticks now (the watchdog's count).
+    pub fn late_run(&self) -> u32 {
+        self.interlock.watchdog.run()
+    }
+    /// Plant status bits of the interlock for the sensors payload.
+    pub fn interlock_flags(&self, k: u64) -> u32 {
+        let il = &self.interlock;
+        let mut f = 0;
+        if il.safe(k) {
+            f |= plant_flags::SAFE_STATE;
+        }
+        if il
+            .latch
+            .current()
+            .is_some_and(|t| t.reason == InterlockReason::PlantWatchdog)
+        {
+            f |= plant_flags::WATCHDOG_TRIPPED;
+        }
+        if il.external {
+            f |= plant_flags::INTERLOCK_LATCHED;
+        }
+        if il.watchdog.armed() {
+            f |= plant_flags::WATCHDOG_ARMED;
+        }
+        if self.late {
+            f |= plant_flags::COMMAND_LATE;
+        }
+        if self.plant.faults().mask() != 0 {
+            f |= plant_flags::FAULT_INJECTED;
+        }
+        f
+    }
+
+    /// The interlock's part of tick k, before the command is taken: resets, the supervisor's latch, the
+    /// supervisor watch (pending from the outside, or from the twins).
+    fn interlock_before(&mut self, k: u64) {
+        let il = &mut self.interlock;
+        il.reset_now = false;
+        il.trip_now = 0;
+        let mut reset = std::mem::take(&mut il.pending_reset);
+        while il.reset_ticks.get(il.next_reset).is_some_and(|&t| t <= k) {
+            reset |= il.reset_ticks[il.next_reset] == k;
+            il.next_reset += 1;
+        }
+        if reset {
+            il.latch.reset();
+            il.watchdog.rearm();
+            il.external = false;
+            il.received_any = false;
+            il.reset_now = true;
+        }
+        let mut external = std::mem::take(&mut il.pending_external);
+        let mut lost = std::mem::take(&mut il.pending_lost);
+        if il.twins {
+            while il
+                .twin_external
+                .get(il.next_twin_external)
+                .is_some_and(|&t| t <= k)
+            {
+                external |= il.twin_external[il.next_twin_external] == k;
+                il.next_twin_external += 1;
+            }
+            lost |= il.twin_lost == Some(k);
+        }
+        if external {
+            il.external = true;
+        }
+        if lost {
+            let fault_tick = if il.twins {
+                il.plan.supervisor_killed_at().unwrap_or(k)
+            } else {
+                k
+            };
+            let t = Trip {
+                reason: InterlockReason::SupervisorLost,
+                layer: InterlockLayer::Plant,
+                detail: 0,
+                fault_tick,
+                trip_tick: k,
+            };
+            if il.latch.trip(t) {
+                il.record_trip(t);
+            }
+        }
+    }
     /// Commands that were not there when due.
     pub fn late_commands(&self) -> u64 {
         self.late_commands
@@ -249,16 +486,40 @@ impl PlantSide {
     /// command newer than the one applied is taken; when the applied one is not u_{k-1} the tick counts a late
     /// command (never tick 0: the trim command covers it). The plant's half of row k is written into `row`
     /// before integrating.
+    ///
+    /// The interlock acts here too: resets due, the supervisor's latch and the supervisor watch (pending, or
+    /// from the twins), then the command watchdog on this tick's lateness: at its N-th consecutive late tick
+    /// the safe state is commanded for this very interval (trip_tick = k). In the safe state the newest
+    /// command is still tracked (lateness, `command_tick_applied`) but acts with the inverter off and the
+    /// mode valve de-energised.
     pub fn step(&mut self, k: u64, cmd: Option<&Command>, row: &mut [f64]) {
         self.apply_faults(k);
+        self.interlock_before(k);
         if let Some(c) = cmd {
             if self.applied.tick == u64::MAX || c.tick > self.applied.tick {
                 self.applied = *c;
+                self.interlock.received_any = true;
             }
         }
         self.late = k > 0 && self.applied.tick.wrapping_add(1) != k;
         if self.late {
             self.late_commands += 1;
+        }
+        let il = &mut self.interlock;
+        if let Some((fault_tick, trip_tick)) = il.watchdog.observe(k, il.received_any, self.late) {
+            let t = Trip {
+                reason: InterlockReason::PlantWatchdog,
+                layer: InterlockLayer::Plant,
+                detail: 0,
+                fault_tick,
+                trip_tick,
+            };
+            // Already safe by another cause or not, the watchdog's detection is a trip of its own layer.
+            il.latch.trip(t);
+            il.record_trip(t);
+        }
+        if self.interlock.safe(k) {
+            self.command_safe();
         }
         let t = k as f64 * self.period_ns as f64 * 1e-9;
         let (altitude_m, airspeed_kmh) = self.scenario.flight_at(t);
@@ -273,7 +534,7 @@ impl PlantSide {
             gust_nm: 0.0,
             motor_speed_override_rad_s: None,
         };
-        self.record(t, &inputs, row);
+        self.record(k, t, &inputs, row);
         self.plant.tick(&inputs);
     }
 
@@ -293,7 +554,7 @@ impl PlantSide {
         }
     }
 
-    fn record(&self, t: f64, inputs: &Inputs, row: &mut [f64]) {
+    fn record(&self, k: u64, t: f64, inputs: &Inputs, row: &mut [f64]) {
         let x = &self.plant.state().x;
         let d = self.plant.diagnostics_with(inputs);
         let y = self.plant.sensors();
@@ -339,6 +600,15 @@ impl PlantSide {
             y.elevator_angle_rad / DEG,
             y.motor_speed_rad_s,
             self.plant.faults().mask() as f64,
+            f64::from(u8::from(self.interlock.safe(k))),
+            f64::from(self.interlock.watchdog.run()),
+            self.interlock
+                .latch
+                .current()
+                .map_or(0.0, |t| f64::from(t.reason.as_u32())),
+            f64::from(self.interlock.trip_now),
+            f64::from(u8::from(self.interlock.external)),
+            f64::from(u8::from(self.interlock.reset_now)),
         ];
         row[..vals.len()].copy_from_slice(&vals);
     }
@@ -373,7 +643,7 @@ pub fn sensors_payload(
         elevator_ref_rad: side.scenario.setpoint_deg(t) * DEG,
         altitude_m,
         airspeed_m_s: airspeed_kmh / 3.6,
-        status_flags: y.flags,
+        status_flags: y.flags | side.interlock_flags(k),
         reserved: 0,
     }
 }

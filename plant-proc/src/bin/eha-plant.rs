@@ -17,7 +17,7 @@ use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::exec::executor::{ExecConfig, Executor};
 use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPolicy};
-use rt_core::process;
+use rt_core::process::{self, SupervisorWatch};
 use rt_core::shm_ring::RingWriter;
 
 /// Histograms resolve up to 10 s; longer values are clamped and counted.
@@ -27,6 +27,8 @@ const STATUS_EVERY_TICKS: u64 = 10;
 /// Lockstep: spin this long for the peer's command before sleeping (normal priority, own CPU).
 const LOCKSTEP_SPIN_NS: u64 = 50_000;
 const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
+/// Commands the lockstep plant keeps by tick (the twin of a delayed command: at most 100 ticks, plus one).
+const SENT_RING: usize = 128;
 /// Row: the tick, then the plant's trace columns.
 const ROW_LEN: usize = 1 + PLANT_COLUMNS.len();
 
@@ -73,6 +75,8 @@ fn run() -> Result<(), String> {
             role: ProcessRole::Plant.as_u32(),
             ..StatusV2::default()
         },
+        safe: false,
+        word: None,
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -101,6 +105,10 @@ struct Ports {
     interlock: Subscriber<InterlockV1>,
     ring: RingWriter,
     status_msg: StatusV2,
+    /// The plant is in the safe state (the newest tick).
+    safe: bool,
+    /// The newest supervisor word received.
+    word: Option<InterlockV1>,
 }
 
 impl Ports {
@@ -108,16 +116,27 @@ impl Ports {
         let s = &mut self.status_msg;
         s.heartbeat += 1;
         s.tick = tick;
-        s.state = state.as_u32();
+        s.state = if state == ProcessState::Running && self.safe {
+            ProcessState::Safe.as_u32()
+        } else {
+            state.as_u32()
+        };
         s.records_written = self.ring.written();
         s.records_dropped = self.ring.dropped();
         s.publish_ns = MonotonicClock.now_ns();
         self.status.send(s).map(|_| ()).map_err(|e| e.to_string())
     }
 
+    /// Receives the supervisor's newest word (kept: the channel is a state channel).
+    fn refresh_word(&mut self) -> Option<&InterlockV1> {
+        if let Ok(Some(w)) = self.interlock.latest() {
+            self.word = Some(w);
+        }
+        self.word.as_ref()
+    }
     /// The supervisor's newest command word (Stop ends the run early).
     fn supervisor_says_stop(&mut self) -> bool {
-        matches!(self.interlock.latest(), Ok(Some(m)) if m.command == SupervisorCommand::Stop.as_u32())
+        matches!(self.refresh_word(), Some(m) if m.command == SupervisorCommand::Stop.as_u32())
     }
 }
 
@@ -148,7 +167,12 @@ fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
         .map_err(|e| format!("{}: {e}", cfg.plant_params_file))?;
     let scenario = Scenario::from_resolved_toml(&process::read_file(&cfg.scenario_file)?)
         .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
-    PlantSide::new(&params, &scenario, cfg.period_ns).map_err(|e| e.to_string())
+    let side = PlantSide::new(&params, &scenario, cfg.period_ns).map_err(|e| e.to_string())?;
+    // Real time: the real faults and the real supervisor act; lockstep applies their logical twins.
+    Ok(match cfg.mode {
+        RunMode::Realtime => side.without_twins(),
+        RunMode::Lockstep => side,
+    })
 }
 
 /// Waits (bounded) for the supervisor's Run with the common anchor.
@@ -165,6 +189,14 @@ fn plant_tick(
     row[0] = k as f64;
     side.step(k, cmd.as_ref(), &mut row[1..]);
     ports.ring.push(row);
+    let s = &mut ports.status_msg;
+    let (reason, fault, trip) = side.own_trip().map_or((0, 0, 0), |t| {
+        (t.reason.as_u32(), t.fault_tick, t.trip_tick)
+    });
+    s.safe_reason = reason;
+    s.fault_tick = fault;
+    s.trip_tick = trip;
+    ports.safe = side.is_safe(k);
     Ok(())
 }
 
@@ -174,6 +206,10 @@ fn publish_sample(
     k: u64,
     release_ns: u64,
 ) -> Result<(), String> {
+    // A `sample_loss` on the sensors channel: the plant drops y_k (in every mode).
+    if side.plan().sample_lost(k) {
+        return Ok(());
+    }
     let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);
     ports
         .sensors
@@ -189,6 +225,8 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
         cfg.lockstep_timeout_ns,
     );
     let mut row = [0.0; ROW_LEN];
+    // Commands received, by tick: the twin of a delayed command applies it ticks after it came.
+    let mut received: [Option<CommandsV1>; SENT_RING] = [None; SENT_RING];
     for k in 0..cfg.ticks {
         if process::stop_requested()
             || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
@@ -196,15 +234,15 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
             return Err(format!("stopped at tick {k}"));
         }
         publish_sample(side, ports, k, 0)?;
-        let cmd = if k == 0 {
-            None
-        } else {
+        // The controller answers y_{k-1} unless its twin says it does not: wait for that answer, then apply
+        // the newest command whose twin arrival has come (u_{k-1} in a nominal run).
+        if k > 0 && side.plan().controller_answers(k - 1) && !side.plan().sample_lost(k - 1) {
             let (lookup, _) = ports
                 .commands
                 .wait_tick(k - 1, &policy)
                 .map_err(|e| e.to_string())?;
             match lookup.found {
-                Some(c) => Some(c),
+                Some(c) => received[c.tick as usize % SENT_RING] = Some(c),
                 None => {
                     return Err(format!(
                         "lockstep: command u_{} did not arrive within {} ms",
@@ -213,7 +251,11 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
                     ))
                 }
             }
-        };
+        }
+        let cmd = side
+            .plan()
+            .newest_arrived(k)
+            .and_then(|j| received[j as usize % SENT_RING].filter(|c| c.tick == j));
         plant_tick(side, ports, k, cmd.as_ref(), &mut row)?;
         ports.status_msg.late_commands = side.late_commands();
         if k % STATUS_EVERY_TICKS == 0 {
@@ -247,14 +289,52 @@ fn run_realtime(
     let mut prev_release = 0u64;
     let start_wall = std::time::SystemTime::now();
     let start_mono = MonotonicClock.now_ns();
+    let parent = process::parent_pid();
+    let deadline_ns = u64::from(side.policy().supervisor_deadline_ms) * 1_000_000;
+    let mut watch = SupervisorWatch::new(deadline_ns, start_mono);
+    let mut late_until = 0u64;
+    let mut miss_run = 0u64;
+    let mut leaving: Option<u64> = None;
     while let Some(tick) = exec.next_tick() {
         wake_max = wake_max.max(tick.wake_latency_ns);
         let k = tick.index;
-        if process::stop_requested()
-            || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
-        {
-            side.command_safe();
-            return Err(format!("stopped at tick {k}"));
+        if tick.wake_latency_ns >= cfg.period_ns {
+            late_until = MonotonicClock.now_ns();
+        }
+        if let Some(left) = leaving {
+            // The supervisor is gone: the safe state was commanded and recorded at `left`; exit.
+            ports.publish_status(ProcessState::Safe, left)?;
+            return Err(format!(
+                "the supervisor was lost: safe state from tick {left}, exited"
+            ));
+        }
+        if process::stop_requested() {
+            if process::parent_pid() != parent {
+                // The death signal: the supervisor died. Go safe at this tick, record it, then exit.
+                side.supervisor_lost();
+                leaving = Some(k);
+            } else {
+                side.command_safe();
+                return Err(format!("stopped at tick {k}"));
+            }
+        } else if k % STATUS_EVERY_TICKS == 0 {
+            let w = ports.refresh_word().copied();
+            let ev = watch.observe(w.as_ref(), MonotonicClock.now_ns(), late_until);
+            if ev.stop {
+                side.command_safe();
+                return Err(format!("stopped at tick {k}"));
+            }
+            if ev.reset {
+                side.reset_interlock();
+                ports.status_msg.reset_seq_seen = watch.reset_seq() as u32;
+            }
+            if ev.latched {
+                side.apply_supervisor_interlock();
+            }
+            if ev.lost {
+                side.supervisor_lost();
+                leaving = Some(k);
+            }
         }
         // The release of tick k as the timeline has it now (after a re-anchor: the wake).
         let release = exec.timeline().release_ns(k);
@@ -283,9 +363,17 @@ fn run_realtime(
             s.stalls = c.stalls;
             s.stall_ns_total = c.stall_ns_total;
             s.wake_latency_ns_max = wake_max;
+            s.wake_latency_ns_last = tick.wake_latency_ns;
+            s.miss_run = miss_run;
             ports.publish_status(ProcessState::Running, k)?;
         }
+        let overruns = exec.counters().overruns;
         exec.finish(&tick);
+        if exec.counters().overruns > overruns {
+            miss_run += 1;
+        } else {
+            miss_run = 0;
+        }
     }
     let c = *exec.counters();
     let s = &mut ports.status_msg;

@@ -6,13 +6,16 @@ use serde::Serialize;
 /// Version of the report's layout.
 pub const SCHEMA_VERSION: u32 = 1;
 
-/// One trip of the interlock.
+/// One trip of the interlock, as DESIGN.md section 4 records it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InterlockEvent {
-    /// What was detected (a fault code's name, e.g. `overcurrent`, `command_watchdog`).
+    /// What was detected: the interlock reason (`plant-watchdog`, `child-exited`, `supervisor-lost`, ...)
+    /// or, for the controller layer, its monitor's fault code (`overcurrent`, `stale_sample`, ...).
     pub reason: String,
-    /// The first layer that detected it: `plant`, `controller` or `supervisor`.
+    /// The layer that detected it: `plant`, `controller` or `supervisor`.
     pub layer: String,
+    /// The process concerned, where the reason names one (`plant`, `control`), else null.
+    pub process: Option<String>,
     /// The tick at which the fault took effect (an injected fault: its injection tick; the plant watchdog:
     /// the first late tick).
     pub fault_tick: Option<u64>,
@@ -20,8 +23,21 @@ pub struct InterlockEvent {
     pub trip_tick: u64,
     /// trip_tick - fault_tick.
     pub detection_latency_ticks: Option<u64>,
-    /// What the trip is attributed to: `process_failure`, `commands_late`, `host_stall`, `fault`.
+    /// True for the first detection of the run's first fault (the earliest trip; ties to the plant).
+    pub first: bool,
+    /// What the trip is attributed to: `host_stall`, `commands_late`, `process_failure`, `plant_fault`,
+    /// `unexplained`.
     pub attribution: String,
+    /// Real time: a host stall was under way (the plant woke a period or more late within the watchdog
+    /// window before the trip). False in logical runs.
+    pub host_stall: bool,
+    /// Real time: each process's newest wake-up lateness when the supervisor learnt of the trip, ns (null in
+    /// logical runs, or when that process had gone).
+    pub plant_wake_late_ns: Option<u64>,
+    pub control_wake_late_ns: Option<u64>,
+    /// Real time, supervisor layer: how long after the fault's wall-clock time the supervisor latched, ns
+    /// (a timing figure: reported, never asserted).
+    pub supervisor_latency_ns: Option<u64>,
 }
 
 /// The interlock's part of the report.
@@ -38,7 +54,18 @@ pub struct InterlockReport {
 }
 
 impl InterlockReport {
-    pub fn from_events(events: Vec<InterlockEvent>) -> InterlockReport {
+    /// The report of `events`, sorted by trip tick (ties: plant, controller, supervisor); the first is
+    /// marked.
+    pub fn from_events(mut events: Vec<InterlockEvent>) -> InterlockReport {
+        let rank = |l: &str| match l {
+            "plant" => 0,
+            "controller" => 1,
+            _ => 2,
+        };
+        events.sort_by(|a, b| (a.trip_tick, rank(&a.layer)).cmp(&(b.trip_tick, rank(&b.layer))));
+        for (i, e) in events.iter_mut().enumerate() {
+            e.first = i == 0;
+        }
         let first = events.first().cloned();
         InterlockReport {
             tripped: first.is_some(),

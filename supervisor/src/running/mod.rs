@@ -2,6 +2,8 @@
 //! replay schedule, and `eha clean`.
 
 pub mod clean;
+pub mod guard;
 pub mod merge;
+pub mod relay;
 pub mod run_cmd;
 pub mod schedule;

@@ -24,6 +24,7 @@ use rt_core::ipc::{cleanup_stale, Role, RunNode};
 use rt_core::shm_ring::{remove_stale, ring_dir, ring_path, RingReader};
 use rt_core::units::parse_duration_ns;
 
+use super::guard::{Guard, CONTROL, PLANT};
 use super::merge::Merger;
 use super::schedule::Schedule;
 use crate::error::{CliError, CliResult};
@@ -33,6 +34,7 @@ use crate::outputs::trace::{TraceFiles, TraceOptions, TraceWriter};
 use crate::studies::scenarios::load;
 use crate::studies::sim::{operating_point, resolve_timing, trace_schema, ControllerTrip, SimRun};
 use crate::studies::sim_cmd::{build_report, finish, write_run_dir};
+use rt_core::contract::process_faults::ProcessFaultPlan;
 
 /// Records each ring holds: 2 s at 10 kHz (the supervisor drains every millisecond).
 const RING_SECONDS: u64 = 2;
@@ -43,10 +45,94 @@ const START_LEAD_NS: u64 = 50_000_000;
 /// The supervisor's loop period (drain, watch, heartbeat).
 const SUPERVISOR_PERIOD: Duration = Duration::from_millis(1);
 
-/// A child whose status heartbeat does not move for this long is taken as hung (SIGSTOP, a deadlock, a
-/// starved CPU) and the run is stopped. Statuses come at 1 kHz: this is 2000 missed heartbeats. (The
-/// interlock's own, tighter deadlines are the watchdog layers' business.)
+/// Lockstep: a child whose status heartbeat does not move for this long is taken as hung and the run is
+/// stopped. Real time: the controller must end this soon after the plant did (else it is stopped). Real
+/// time's interlock has its own, tighter deadlines (`[interlock]`).
 const HEARTBEAT_DEADLINE: Duration = Duration::from_secs(2);
+
+/// The report's interlock events of a real-time or lockstep run: the plant's trips from its records, the
+/// controller's latched monitor, the supervisor layer's latches with what it knew then.
+fn realtime_events(
+    l: &crate::studies::scenarios::Loaded,
+    timing: &crate::studies::sim::RunTiming,
+    plan: &ProcessFaultPlan,
+    data: &crate::outputs::trace::TraceData,
+    guard: &Guard,
+    trip: Option<ControllerTrip>,
+    realtime: bool,
+) -> Vec<crate::outputs::report::InterlockEvent> {
+    use crate::studies::trips::{role_name, TripInputs};
+    use rt_core::contract::interlock::Trip;
+    use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
+    let late = data.column("late_command").unwrap_or(&[]);
+    let inputs = TripInputs {
+        scenario: &l.scenario,
+        plan,
+        period_ns: timing.period_ns,
+        late,
+    };
+    let n = u64::from(l.scenario.interlock.watchdog_ticks);
+    let window = 2 * n;
+    let mut out = Vec::new();
+    if let (Some(ticks), Some(now)) = (data.column("tick"), data.column("plant_trip_now")) {
+        for (&k, &code) in ticks.iter().zip(now) {
+            let Some(reason) = (code as u32 != 0)
+                .then(|| InterlockReason::from_u32(code as u32))
+                .flatten()
+            else {
+                continue;
+            };
+            let k = k as u64;
+            let fault_tick = if reason == InterlockReason::PlantWatchdog {
+                k + 1 - n
+            } else {
+                k
+            };
+            let t = Trip {
+                reason,
+                layer: InterlockLayer::Plant,
+                detail: 1,
+                fault_tick,
+                trip_tick: k,
+            };
+            let stall = guard.stall_near(k, window);
+            out.push(inputs.event(&t, reason.as_str().into(), Some("plant"), stall));
+        }
+    }
+    if let Some(t) = trip {
+        let mut e = inputs.controller_event(t.code.name(), t.code as u32, None, t.tick);
+        e.host_stall = guard.stall_near(t.tick, window);
+        out.push(e);
+    }
+    if !realtime {
+        // Lockstep: the supervisor layer is the twin's (its wall-clock deadlines are off).
+        for e in plan.supervisor_twin(&l.scenario.interlock, timing.period_ns, timing.ticks) {
+            let t = Trip {
+                reason: e.reason,
+                layer: InterlockLayer::Supervisor,
+                detail: e.role,
+                fault_tick: e.fault_tick,
+                trip_tick: e.trip_tick,
+            };
+            out.push(inputs.event(&t, e.reason.as_str().into(), role_name(e.role), false));
+        }
+        return out;
+    }
+    for st in &guard.trips {
+        let t = &st.trip;
+        let mut e = inputs.event(
+            t,
+            t.reason.as_str().into(),
+            role_name(t.detail),
+            st.host_stall,
+        );
+        e.plant_wake_late_ns = st.plant_wake_late_ns;
+        e.control_wake_late_ns = st.control_wake_late_ns;
+        e.supervisor_latency_ns = st.fault_wall_ns.map(|f| st.wall_ns.saturating_sub(f));
+        out.push(e);
+    }
+    out
+}
 
 /// Version of the telemetry names table (`telemetry_names.json`: the trace's first columns, in order).
 const TELEMETRY_NAMES_VERSION: u32 = 1;
@@ -354,11 +440,21 @@ pub fn run(args: &RunArgs) -> CliResult {
     word.command = SupervisorCommand::Run.as_u32();
     word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
     publish(&mut word, &mut interlock);
+    // The supervisor layer of the interlock, and the process faults it delivers. Lockstep: the
+    // supervisor's wall-clock deadlines are off (DESIGN.md section 2); the twins act in the processes.
+    let plan = ProcessFaultPlan::from_scenario(&l.scenario, timing.period_ns)
+        .map_err(|e| CliError::invalid(format!("{}: {e}", l.source)))?;
+    let mut guard = Guard::new(&l.scenario.interlock, &plan, timing.period_ns);
+    guard.start(word.anchor_ns);
+    let realtime = mode == RunMode::Realtime;
+    let pids = [children.plant.id(), children.control.id()];
     let wall0 = Instant::now();
     let mut watch = [Watch::new("plant", wall0), Watch::new("control", wall0)];
     let mut hung: Option<String> = None;
     let mut interrupted = false;
     let mut push_err: Option<CliError> = None;
+    let mut plant_gone_at: Option<Instant> = None;
+    let mut latest: [Option<StatusV2>; 2] = [None, None];
     loop {
         plant_ring.drain(|r| merger.push_plant(r));
         control_ring.drain(|r| merger.push_control(r));
@@ -375,7 +471,10 @@ pub fn run(args: &RunArgs) -> CliResult {
         });
         let now = Instant::now();
         let [wp, wc] = &mut watch;
-        for (w, sub) in [(wp, &mut status_plant), (wc, &mut status_control)] {
+        for (i, (w, sub)) in [(wp, &mut status_plant), (wc, &mut status_control)]
+            .into_iter()
+            .enumerate()
+        {
             if let Ok(Some(st)) = sub.latest() {
                 if st.heartbeat != w.heartbeat {
                     w.heartbeat = st.heartbeat;
@@ -383,13 +482,53 @@ pub fn run(args: &RunArgs) -> CliResult {
                 }
                 w.finished = st.state == ProcessState::Exited.as_u32()
                     || st.state == ProcessState::Fault.as_u32();
+                latest[i] = Some(st);
             }
         }
         if children.all_exited() {
             break;
         }
-        // A child whose heartbeat stopped (hung, stopped, or starved) ends the run: stop both, report it.
-        if hung.is_none() {
+        children.poll();
+        let exited = [
+            children.plant_status.is_some(),
+            children.control_status.is_some(),
+        ];
+        if realtime {
+            let now_ns = MonotonicClock.now_ns();
+            let plant_st = latest[PLANT].unwrap_or_default();
+            guard.deliver(now_ns, &plant_st, [pids[0], pids[1]]);
+            let finished = [watch[0].finished, watch[1].finished];
+            let early = [exited[0] && !finished[0], exited[1] && !finished[1]];
+            guard.look(
+                now_ns,
+                [latest[PLANT].as_ref(), latest[CONTROL].as_ref()],
+                early,
+                finished,
+            );
+        }
+        // The plant is gone (finished, or died): the controller has nothing left to answer. One that does not
+        // end by itself within the deadline (stopped by a hang fault, or hung) is stopped.
+        if exited[PLANT] && plant_gone_at.is_none() {
+            plant_gone_at = Some(now);
+        }
+        if plant_gone_at.is_some_and(|t| now.duration_since(t) > HEARTBEAT_DEADLINE)
+            && !exited[CONTROL]
+        {
+            if hung.is_none() && !watch[CONTROL].finished {
+                hung = Some(format!(
+                    "the control process did not end within {} ms of the plant: it was stopped",
+                    HEARTBEAT_DEADLINE.as_millis()
+                ));
+            }
+            // SAFETY: signals to our own child.
+            unsafe {
+                libc::kill(pids[CONTROL] as libc::pid_t, libc::SIGCONT);
+            }
+            children.stop();
+        }
+        // A lockstep child whose heartbeat stopped ends the run (no interlock in lockstep: nothing to wait
+        // for).
+        if !realtime && hung.is_none() {
             if let Some(w) = watch
                 .iter()
                 .find(|w| !w.finished && now.duration_since(w.seen) > HEARTBEAT_DEADLINE)
@@ -409,8 +548,24 @@ pub fn run(args: &RunArgs) -> CliResult {
             interrupted = true;
             word.command = SupervisorCommand::Stop.as_u32();
         }
+        let g = &guard.word;
+        word.latched = g.latched;
+        word.reason = g.reason;
+        word.layer = g.layer;
+        word.fault_tick = g.fault_tick;
+        word.trip_tick = g.trip_tick;
+        word.reset_seq = g.reset_seq;
         publish(&mut word, &mut interlock);
-        std::thread::sleep(SUPERVISOR_PERIOD);
+        // Sleep a loop period, or exactly until a fault's delivery time when that comes sooner.
+        let next = MonotonicClock.now_ns() + SUPERVISOR_PERIOD.as_nanos() as u64;
+        let due = if realtime {
+            guard
+                .next_delivery_ns(&latest[PLANT].unwrap_or_default())
+                .filter(|&d| d < next)
+        } else {
+            None
+        };
+        latency::baseline::sleep_until_ns(due.unwrap_or(next));
     }
     let wall_s = wall0.elapsed().as_secs_f64();
     plant_ring.drain(|r| merger.push_plant(r));
@@ -439,26 +594,32 @@ pub fn run(args: &RunArgs) -> CliResult {
 
     let exit = children.exit_summary();
     let counts = merger.counts();
-    let schedule = Schedule {
-        schema_version: 1,
+    let mut schedule = Schedule {
+        schema_version: 2,
         ticks: timing.ticks,
         controller_skipped: std::mem::take(&mut merger.skipped_ticks),
         applied_exceptions: std::mem::take(&mut merger.applied_exceptions),
+        delivered: guard.delivered.clone(),
+        ..Schedule::default()
     };
+    schedule.take_interlock_from(&trace.data, &l.scenario, timing.period_ns);
     write(
         "schedule.json",
         &serde_json::to_string(&schedule).map_err(|e| CliError::infra(e.to_string()))?,
     )?;
 
+    let trip = merger.controller_trip.and_then(|(tick, code)| {
+        control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
+    });
+    let events = realtime_events(&l, &timing, &plan, &trace.data, &guard, trip, realtime);
     let sim_run = SimRun {
         timing,
         trace,
         wall_s,
         // The controller's monitors latch a fault in its record: the controller layer's trip.
-        trip: merger.controller_trip.and_then(|(tick, code)| {
-            control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
-        }),
+        trip,
         late_commands: counts.late_commands,
+        events,
     };
     let mut report = build_report(&l, &sim_run, mode.name())?;
     report.counters = Counters {

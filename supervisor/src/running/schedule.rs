@@ -15,9 +15,88 @@ pub struct Schedule {
     /// (tick, command tick applied) where the plant applied anything but u_{k-1} (a late command: the newest
     /// older one held; -1 = the trim command).
     pub applied_exceptions: Vec<(u64, i64)>,
+    /// Ticks at which the plant applied the supervisor's interlock.
+    #[serde(default)]
+    pub plant_interlock: Vec<u64>,
+    /// Ticks at which the plant's supervisor watch tripped (heartbeat lost, or the death signal).
+    #[serde(default)]
+    pub plant_supervisor_lost: Vec<u64>,
+    /// Ticks at which the plant applied a reset from the interlock channel (the scenario's own resets are
+    /// part of the scenario, not listed).
+    #[serde(default)]
+    pub plant_resets: Vec<u64>,
+    /// Ticks at which the controller applied the supervisor's interlock.
+    #[serde(default)]
+    pub control_interlock: Vec<u64>,
+    /// Ticks at which the controller applied a reset from the interlock channel.
+    #[serde(default)]
+    pub control_resets: Vec<u64>,
+    /// Process faults the supervisor delivered (signals), with the plant's tick at delivery.
+    #[serde(default)]
+    pub delivered: Vec<super::guard::Delivered>,
+}
+
+/// Ticks where `col` rises from 0 to nonzero (`only`: the value it must rise to, if given).
+fn rising(ticks: &[f64], col: &[f64], only: Option<f64>) -> Vec<u64> {
+    let mut prev = 0.0;
+    let mut out = Vec::new();
+    for (&k, &v) in ticks.iter().zip(col) {
+        let v = if v.is_nan() { prev } else { v };
+        if v != 0.0 && prev == 0.0 && only.is_none_or(|o| o == v) {
+            out.push(k as u64);
+        }
+        prev = v;
+    }
+    out
+}
+
+/// Ticks where `col` is 1 (pulses), minus `except`.
+fn pulses(ticks: &[f64], col: &[f64], except: &[u64]) -> Vec<u64> {
+    ticks
+        .iter()
+        .zip(col)
+        .filter(|&(_, &v)| v == 1.0)
+        .map(|(&k, _)| k as u64)
+        .filter(|k| !except.contains(k))
+        .collect()
 }
 
 impl Schedule {
+    /// The interlock's inputs from outside the timeline, read from the merged records: where each process
+    /// applied the supervisor's latch or a published reset, where the plant lost the supervisor.
+    pub fn take_interlock_from(
+        &mut self,
+        d: &crate::outputs::trace::TraceData,
+        scenario: &rt_core::contract::scenario::Scenario,
+        period_ns: u64,
+    ) {
+        let Some(ticks) = d.column("tick") else {
+            return;
+        };
+        let scenario_resets: Vec<u64> = scenario.interlock.reset_ticks(period_ns).collect();
+        let lost = f64::from(rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32());
+        if let Some(c) = d.column("interlock_external") {
+            self.plant_interlock = rising(ticks, c, None);
+        }
+        if let Some(c) = d.column("plant_trip_now") {
+            self.plant_supervisor_lost = ticks
+                .iter()
+                .zip(c)
+                .filter(|&(_, &v)| v == lost)
+                .map(|(&k, _)| k as u64)
+                .collect();
+        }
+        if let Some(c) = d.column("plant_reset") {
+            self.plant_resets = pulses(ticks, c, &scenario_resets);
+        }
+        if let Some(c) = d.column("interlock_seen") {
+            self.control_interlock = rising(ticks, c, None);
+        }
+        if let Some(c) = d.column("reset_applied") {
+            self.control_resets = pulses(ticks, c, &scenario_resets);
+        }
+    }
+
     /// The command tick the plant applied at tick `k` (None: the trim command).
     pub fn applied_at(&self, k: u64, cursor: &mut usize) -> Option<u64> {
         while *cursor < self.applied_exceptions.len() && self.applied_exceptions[*cursor].0 < k {

@@ -69,8 +69,10 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         .ok_or_else(|| bad("report.json", "no trace_sha256".into()))?
         .to_string();
 
+    // No twins: the schedule says what the real faults and the real supervisor did.
     let mut plant = PlantSide::new(&plant_p, &scenario, cfg.period_ns)
-        .map_err(|e| bad("scenario.toml", e.to_string()))?;
+        .map_err(|e| bad("scenario.toml", e.to_string()))?
+        .without_twins();
     let t = cfg
         .trim
         .values()
@@ -103,11 +105,29 @@ pub fn run(args: &ReplayArgs) -> CliResult {
     let mut cursor = 0usize;
     let mut row = [0.0f64; ROW_LEN];
     let mut first_diff: Option<Difference> = None;
+    let at = |v: &[u64], k: u64| v.binary_search(&k).is_ok();
     for k in 0..cfg.ticks {
+        // The interlock's outside inputs, where the run's records put them.
+        if at(&schedule.plant_resets, k) {
+            plant.reset_interlock();
+        }
+        if at(&schedule.plant_interlock, k) {
+            plant.apply_supervisor_interlock();
+        }
+        if at(&schedule.plant_supervisor_lost, k) {
+            plant.supervisor_lost();
+        }
+        if at(&schedule.control_resets, k) {
+            ctrl.reset(k);
+        }
+        if at(&schedule.control_interlock, k) {
+            ctrl.set_interlock(k, true);
+        }
         let y = sensors_payload(&plant.sample(), k, 0, 0, &plant);
         row[0] = tick_time_s(k, cfg.period_ns);
         row[1] = k as f64;
         if skipped.contains(&k) {
+            ctrl.skip(k);
             row[CONTROL_OFFSET..ROW_LEN].fill(f64::NAN);
         } else {
             let input = sensor_input_from_payload(&y, ctrl.atmospheric_pa());

@@ -6,17 +6,23 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use control_proc::side::{
-    commands_payload, sensor_input_from_payload, ControlSide, CONTROL_COLUMNS,
+    commands_payload, sensor_input_from_payload, ControlSide, LogicalTick, CONTROL_COLUMNS,
 };
 use control_proc::{FaultCode, OperatingPoint};
 use plant_proc::side::{command_from_payload, sensors_payload, Command, PlantSide, PLANT_COLUMNS};
+use rt_core::contract::process_faults::{LogicalSupervisorEvent, ProcessFaultPlan};
 use rt_core::units::parse_duration_ns;
 
 use super::scenarios::Loaded;
+use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
+use crate::outputs::report::InterlockEvent;
 use crate::outputs::trace::{
     Column, TraceFiles, TraceOptions, TraceOutcome, TraceSchema, TraceWriter,
 };
+use rt_core::contract::interlock::Trip;
+use rt_core::contract::payloads::InterlockLayer;
+use rt_core::contract::scenario::Scenario;
 
 /// Resolved timing of a run: the base period and the outer-loop divider.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -121,11 +127,21 @@ pub struct ControllerTrip {
     pub tick: u64,
 }
 
-/// Both sides in one thread.
+/// How many of the newest commands the in-process exchange keeps, by tick (the longest delay of the
+/// catalogue is 100 ticks; an overrun adds one).
+const SENT_RING: usize = 128;
+
+/// Both sides in one thread, with the logical twins of the process and timing faults and of the
+/// supervisor layer (DESIGN.md section 2): the controller answers y_k only when the plan says it is alive,
+/// the plant has at tick k the newest command whose twin arrival is <= k, and the supervisor's latch is
+/// seen by both sides at the tick its twin trips.
 pub struct InProcess {
     pub plant: PlantSide,
     pub ctrl: ControlSide,
-    prev: Option<Command>,
+    plan: ProcessFaultPlan,
+    sent: [Option<Command>; SENT_RING],
+    supervisor: Vec<LogicalSupervisorEvent>,
+    next_supervisor: usize,
     k: u64,
     pub trip: Option<ControllerTrip>,
 }
@@ -143,39 +159,73 @@ impl InProcess {
             &operating_point(&plant),
         )
         .map_err(|e| CliError::invalid(format!("{src}: controller: {e}")))?;
+        let plan = plant.plan().clone();
+        let supervisor = plan.supervisor_twin(plant.policy(), t.period_ns, t.ticks);
         Ok(InProcess {
             plant,
             ctrl,
-            prev: None,
+            plan,
+            sent: [None; SENT_RING],
+            supervisor,
+            next_supervisor: 0,
             k: 0,
             trip: None,
         })
     }
 
-    /// One tick: y_k, u_k = C(y_k), the plant advances over [t_k, t_{k+1}) with u_{k-1}; `row` gets tick k.
+    /// The supervisor layer's trips of the twin (in-process and lockstep runs).
+    pub fn supervisor_events(&self) -> &[LogicalSupervisorEvent] {
+        &self.supervisor
+    }
+    pub fn plan(&self) -> &ProcessFaultPlan {
+        &self.plan
+    }
+
+    /// One tick: y_k, u_k = C(y_k), the plant advances over [t_k, t_{k+1}) with the newest command it has
+    /// (u_{k-1} unless a fault's twin says otherwise); `row` gets tick k.
     #[inline]
     pub fn step(&mut self, period_ns: u64, row: &mut [f64]) {
         let k = self.k;
-        // Through the channels' payloads, exactly as the two processes exchange them.
-        let y = sensors_payload(&self.plant.sample(), k, 0, 0, &self.plant);
-        let input = sensor_input_from_payload(&y, self.ctrl.atmospheric_pa());
-        let u = self.ctrl.step(k, &input);
-        if self.trip.is_none() && u.fault != FaultCode::None {
-            self.trip = Some(ControllerTrip {
-                code: u.fault,
-                tick: k,
-            });
+        while let Some(e) = self.supervisor.get(self.next_supervisor) {
+            if e.trip_tick > k {
+                break;
+            }
+            if e.trip_tick == k {
+                self.plant.apply_supervisor_interlock();
+                self.ctrl.set_interlock(k, true);
+            }
+            self.next_supervisor += 1;
         }
         row[0] = tick_time_s(k, period_ns);
         row[1] = k as f64;
-        self.plant.step(
-            k,
-            self.prev.as_ref(),
-            &mut row[PLANT_OFFSET..CONTROL_OFFSET],
-        );
-        self.ctrl
-            .record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
-        self.prev = Some(command_from_payload(&commands_payload(&u, 0, 0)));
+        let what = self.ctrl.logical_tick(k);
+        if what == LogicalTick::Answer {
+            // Through the channels' payloads, exactly as the two processes exchange them.
+            let y = sensors_payload(&self.plant.sample(), k, 0, 0, &self.plant);
+            let input = sensor_input_from_payload(&y, self.ctrl.atmospheric_pa());
+            let u = self.ctrl.step(k, &input);
+            if self.trip.is_none() && u.fault != FaultCode::None {
+                self.trip = Some(ControllerTrip {
+                    code: u.fault,
+                    tick: k,
+                });
+            }
+            self.ctrl
+                .record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
+            self.sent[k as usize % SENT_RING] =
+                Some(command_from_payload(&commands_payload(&u, 0, 0)));
+        } else {
+            if what == LogicalTick::Skip {
+                self.ctrl.skip(k);
+            }
+            row[CONTROL_OFFSET..ROW_LEN].fill(f64::NAN);
+        }
+        let cmd = self
+            .plan
+            .newest_arrived(k)
+            .and_then(|j| self.sent[j as usize % SENT_RING].filter(|c| c.tick == j));
+        self.plant
+            .step(k, cmd.as_ref(), &mut row[PLANT_OFFSET..CONTROL_OFFSET]);
         self.k += 1;
     }
 }
@@ -196,6 +246,45 @@ pub struct SimRun {
     pub wall_s: f64,
     pub trip: Option<ControllerTrip>,
     pub late_commands: u64,
+    /// Every layer's trips, for the report.
+    pub events: Vec<InterlockEvent>,
+}
+
+impl InProcess {
+    /// Every layer's trips of this run: the plant's (watchdog, supervisor watch), the controller's
+    /// monitors, the supervisor twin's. `late`: the trace's `late_command` column by tick (or empty).
+    pub fn events(&self, scenario: &Scenario, period_ns: u64, late: &[f64]) -> Vec<InterlockEvent> {
+        let inputs = TripInputs {
+            scenario,
+            plan: &self.plan,
+            period_ns,
+            late,
+        };
+        let mut out = Vec::new();
+        let (plant_trips, _) = self.plant.trips();
+        for t in plant_trips {
+            out.push(inputs.event(t, t.reason.as_str().to_string(), Some("plant"), false));
+        }
+        if let Some((code, fault_tick, trip_tick)) = self.ctrl.trip() {
+            out.push(inputs.controller_event(
+                code.name(),
+                code as u32,
+                Some(fault_tick),
+                trip_tick,
+            ));
+        }
+        for e in &self.supervisor {
+            let t = Trip {
+                reason: e.reason,
+                layer: InterlockLayer::Supervisor,
+                detail: e.role,
+                fault_tick: e.fault_tick,
+                trip_tick: e.trip_tick,
+            };
+            out.push(inputs.event(&t, e.reason.as_str().to_string(), role_name(e.role), false));
+        }
+        out
+    }
 }
 
 /// Runs `l` in process, recording every tick.
@@ -231,11 +320,18 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
     let trace = writer.finish()?;
     let wall_s = t0.elapsed().as_secs_f64();
     bar.done();
+    let late = if memory_decimate == 1 {
+        trace.data.column("late_command").unwrap_or(&[])
+    } else {
+        &[]
+    };
+    let events = sim.events(&l.scenario, timing.period_ns, late);
     Ok(SimRun {
         timing,
         trace,
         wall_s,
         trip: sim.trip,
         late_commands: sim.plant.late_commands(),
+        events,
     })
 }

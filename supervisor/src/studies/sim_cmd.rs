@@ -8,7 +8,7 @@ use super::evaluate::{evaluate, SetpointReport};
 use super::scenarios::{load, Loaded};
 use super::sim::{run_in_process, RunTiming, SimOptions, SimRun};
 use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
-use crate::outputs::report::{Counters, InterlockEvent, InterlockReport, SCHEMA_VERSION};
+use crate::outputs::report::{Counters, InterlockReport, SCHEMA_VERSION};
 use crate::outputs::run_dir::create_run_dir;
 
 /// Arguments of `eha sim`.
@@ -78,38 +78,14 @@ pub fn run(args: &SimArgs) -> CliResult {
     finish(&dir, &report, args.json)
 }
 
-/// Interlock events of an in-process run: the controller's monitors.
-pub fn interlock_of(l: &Loaded, run: &SimRun) -> InterlockReport {
-    let mut events = Vec::new();
-    if let Some(trip) = run.trip {
-        let period = run.timing.period_ns;
-        let fault_tick = l
-            .scenario
-            .faults
-            .iter()
-            .map(|f| rt_core::contract::scenario::tick_of(f.t_s, period))
-            .filter(|&t| t <= trip.tick)
-            .min();
-        events.push(InterlockEvent {
-            reason: trip.code.name().to_string(),
-            layer: "controller".into(),
-            fault_tick,
-            trip_tick: trip.tick,
-            detection_latency_ticks: fault_tick.map(|f| trip.tick - f),
-            attribution: if fault_tick.is_some() {
-                "fault"
-            } else {
-                "unexplained"
-            }
-            .into(),
-        });
-    }
-    InterlockReport::from_events(events)
+/// The interlock part of a run's report: every layer's trips, the first marked.
+pub fn interlock_of(run: &SimRun) -> InterlockReport {
+    InterlockReport::from_events(run.events.clone())
 }
 
 /// The report of an in-process or lockstep run.
 pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunReport, CliError> {
-    let interlock = interlock_of(l, run);
+    let interlock = interlock_of(run);
     let eval = evaluate(&run.trace.data, &l.scenario, &l.plant, &interlock)?;
     let sim_s = run.timing.ticks as f64 * run.timing.period_ns as f64 * 1e-9;
     Ok(RunReport {
