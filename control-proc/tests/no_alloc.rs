@@ -96,3 +96,57 @@ fn tick_does_not_allocate() {
     assert!(ctrl.fault().is_some());
     assert_eq!(n, 0, "{n} allocations in the tick loop");
 }
+
+#[test]
+fn control_side_interlock_paths_do_not_allocate() {
+    use control_proc::side::ControlSide;
+    use rt_core::contract::params::EhaParams;
+    use rt_core::contract::scenario::{FaultSpec, Scenario};
+    let mut scenario =
+        Scenario::from_resolved_toml("name = \"alloc\"\nduration_s = 1.0\n").unwrap();
+    scenario.faults.push(FaultSpec {
+        t_s: 0.2,
+        kind: "loss_of_command".into(),
+        magnitude: 1.0,
+        duration_s: Some(0.01),
+    });
+    scenario.interlock.resets_s = vec![0.3, 0.5];
+    let mut plant = Plant::trimmed(PlantParams::default(), 4.0 * DEG);
+    let mut side = ControlSide::new(
+        &EhaParams::default(),
+        &scenario,
+        100_000,
+        10,
+        &plant.operating_point(),
+    )
+    .unwrap();
+    let mut row = [0.0; control_proc::side::CONTROL_COLUMNS.len()];
+    let mut u_prev = side.step(0, &plant.sample(0, 4.0 * DEG));
+    // Loss of command and a scenario reset, an external interlock and its reset, skipped ticks to a
+    // stale-sample trip and a reset: every interlock path of the side.
+    let n = count_during(|| {
+        for k in 1..6000u64 {
+            if k == 3500 {
+                side.set_interlock(k, true);
+            }
+            if k == 4500 {
+                side.reset(k);
+                side.set_interlock(k, false);
+            }
+            if (5000..5020).contains(&k) {
+                side.skip(k);
+                continue;
+            }
+            if k == 5500 {
+                side.reset(k);
+            }
+            let s = plant.sample(k, 4.0 * DEG);
+            let u = side.step(k, &s);
+            side.record(k, &s, &u, &mut row);
+            plant.advance(&u_prev);
+            u_prev = u;
+        }
+        std::hint::black_box(side.trip());
+    });
+    assert_eq!(n, 0, "{n} allocations in the side's loop");
+}
