@@ -395,8 +395,9 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
     let names: Vec<String> = per_kind.iter().map(|(k, _)| k.clone()).collect();
     let label = move |y: &f64| {
         let i = libm::round(*y);
-        if (y - i).abs() < 1e-6 && i >= 0.0 {
-            names.get(i as usize).cloned().unwrap_or_default()
+        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+            // The campaign's first kind at the top.
+            names[names.len() - 1 - i as usize].clone()
         } else {
             String::new()
         }
@@ -412,6 +413,7 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
         .configure_mesh()
         .x_desc("detection latency, ticks (trip tick - fault tick)")
         .y_labels(2 * n + 1)
+        .x_label_formatter(&|x: &f64| format!("{x:.0}"))
         .y_label_formatter(&label)
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
@@ -420,7 +422,7 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
         .draw()
         .map_err(|e| err(&e))?;
     for (i, (_, v)) in per_kind.iter().enumerate() {
-        let y = i as f64;
+        let y = (n - 1 - i) as f64;
         chart
             .draw_series(v.iter().enumerate().map(|(j, &l)| {
                 // A small deterministic vertical jitter keeps equal latencies visible as a count.
