@@ -506,7 +506,12 @@ impl PlantSide {
             self.late_commands += 1;
         }
         let il = &mut self.interlock;
-        if let Some((fault_tick, trip_tick)) = il.watchdog.observe(k, il.received_any, self.late) {
+        // Twin of a killed plant: a dead emulator detects nothing.
+        let dead = il.twins && il.plant_dead_from.is_some_and(|d| k >= d);
+        if let Some((fault_tick, trip_tick)) =
+            il.watchdog
+                .observe(k, il.received_any && !dead, self.late && !dead)
+        {
             let t = Trip {
                 reason: InterlockReason::PlantWatchdog,
                 layer: InterlockLayer::Plant,

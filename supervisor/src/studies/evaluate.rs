@@ -245,18 +245,35 @@ fn check(
             f.push("the scenario expects an interlock trip; none happened".to_string())
         }
         InterlockExpectation::Trip => {
-            if let (Some(want), Some(got)) = (&e.trip_layer, &il.layer) {
-                if want != got {
-                    f.push(format!(
-                        "trip detected first by the {got} layer, expected {want}"
-                    ));
-                }
-            }
-            if let Some(b) = e.trip_within_ticks {
-                let lat = il.events.first().and_then(|ev| ev.detection_latency_ticks);
+            // Defence in depth: every layer detects on its own, so the declared layer must have detected
+            // (within the bound), whichever layer was first (in real time the supervisor, which delivered a
+            // kill itself, may see the exit before the plant's watchdog counts N ticks).
+            let of_layer: Vec<_> = il
+                .events
+                .iter()
+                .filter(|ev| e.trip_layer.as_ref().is_none_or(|w| *w == ev.layer))
+                .collect();
+            if of_layer.is_empty() {
+                f.push(format!(
+                    "the {} layer did not detect the fault (detected by: {})",
+                    e.trip_layer.clone().unwrap_or_default(),
+                    il.events
+                        .iter()
+                        .map(|ev| format!("{} {}", ev.layer, ev.reason))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            } else if let Some(b) = e.trip_within_ticks {
+                let lat = of_layer
+                    .iter()
+                    .filter_map(|ev| ev.detection_latency_ticks)
+                    .min();
                 match lat {
                     Some(v) if v <= b => {}
-                    v => f.push(format!("detection latency {v:?} ticks, expected <= {b}")),
+                    v => f.push(format!(
+                        "detection latency of the {} layer {v:?} ticks, expected <= {b}",
+                        e.trip_layer.clone().unwrap_or_else(|| "first".into())
+                    )),
                 }
             }
         }

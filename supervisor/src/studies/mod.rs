@@ -2,6 +2,7 @@
 
 pub mod campaign;
 pub mod evaluate;
+pub mod fault_scenarios;
 pub mod replay;
 pub mod scenarios;
 pub mod sim;

@@ -81,10 +81,16 @@ pub fn load(arg: Option<&str>) -> Result<Loaded, CliError> {
             .map_err(|e| CliError::invalid(format!("{arg}: cannot read the scenario: {e}")))?;
         return from_bytes(&bytes, arg);
     }
+    if let Some(c) = super::fault_scenarios::find(arg) {
+        return from_bytes(
+            super::fault_scenarios::text_of(c).as_bytes(),
+            &format!("built-in {arg}"),
+        );
+    }
     match BUILTINS.iter().find(|(n, _)| *n == arg) {
         Some((name, text)) => from_bytes(text.as_bytes(), &format!("built-in {name}")),
         None => Err(CliError::invalid(format!(
-            "{arg}: no such scenario file or built-in scenario (built-ins: {})",
+            "{arg}: no such scenario file or built-in scenario (built-ins: {}, and fault-<kind> for every fault kind: `eha scenarios`)",
             BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
         ))),
     }
@@ -160,6 +166,11 @@ pub fn list(args: &ScenariosArgs) -> CliResult {
     let mut entries = Vec::new();
     for (name, text) in BUILTINS {
         let l = from_bytes(text.as_bytes(), &format!("built-in {name}"))?;
+        entries.push((name.to_string(), l.scenario));
+    }
+    for c in super::fault_scenarios::CASES {
+        let name = super::fault_scenarios::name_of(c.kind);
+        let l = load(Some(&name))?;
         entries.push((name, l.scenario));
     }
     if args.json {
@@ -177,7 +188,7 @@ pub fn list(args: &ScenariosArgs) -> CliResult {
         );
     } else {
         for (n, s) in &entries {
-            println!("{n:<20} {:>5} s  {}", s.duration_s, s.description);
+            println!("{n:<34} {:>5} s  {}", s.duration_s, s.description);
         }
     }
     Ok(EXIT_OK)

@@ -79,8 +79,8 @@ impl TripInputs<'_> {
     }
 
     /// A controller-layer trip latched at `trip_tick` by monitor `code_name`: its fault tick is the newest
-    /// injected fault before it, or `first_bad` (the first tick its condition held, e.g. the first skipped
-    /// tick of a stale sample) when no fault was injected.
+    /// injected fault's tick before it, or else `fault_tick` (the first tick its condition held, e.g. the
+    /// first skipped tick of a stale sample), or else the trip tick.
     pub fn controller_event(
         &self,
         code_name: &str,
@@ -88,8 +88,10 @@ impl TripInputs<'_> {
         fault_tick: Option<u64>,
         trip_tick: u64,
     ) -> InterlockEvent {
-        let fault_tick = fault_tick
-            .or_else(|| self.injected_before(trip_tick).map(|(t, _)| t))
+        let fault_tick = self
+            .injected_before(trip_tick)
+            .map(|(t, _)| t)
+            .or(fault_tick)
             .unwrap_or(trip_tick);
         let trip = Trip {
             reason: InterlockReason::ControllerFault,

@@ -1,7 +1,10 @@
-//! Tools: doctor, bench (loop and IPC), aero (and later soak, top).
+//! Tools: doctor, bench (suite: loop, IPC, end to end; background load), aero (and later soak, top).
 
 pub mod aero;
 pub mod bench;
+pub mod bench_e2e;
 pub mod bench_files;
 pub mod bench_ipc;
 pub mod doctor;
+pub mod load;
+pub mod top;
