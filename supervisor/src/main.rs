@@ -52,6 +52,9 @@ enum Command {
     Params,
     /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
     Aero(tools::aero::AeroArgs),
+    /// Live terminal view of a running `eha run` (attached to the supervisor's telemetry relay only): per
+    /// loop latency percentiles and counters, the interlock, key signals with sparklines; `q` quits.
+    Top(tools::top::TopArgs),
     /// The peer process of `eha bench --ipc` (started by it, not by users).
     #[command(name = "__ipc-peer", hide = true)]
     IpcPeer(tools::bench_ipc::PeerArgs),
@@ -75,6 +78,7 @@ fn main() {
         Command::Scenarios(a) => studies::scenarios::list(a),
         Command::Campaign(a) => studies::campaign::run(a),
         Command::Params => studies::scenarios::params(),
+        Command::Top(a) => tools::top::run(a),
     };
     let code = match result {
         Ok(code) => code,
