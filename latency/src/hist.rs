@@ -52,6 +52,32 @@ impl LatencyHist {
         }
     }
 
+    /// A histogram of range `highest_ns` holding the samples of `hist` (e.g. one read back from an interval
+    /// log) and the given counters; samples above the range are clamped and counted. Allocates (not for
+    /// real-time loops).
+    pub fn from_parts(
+        hist: &Histogram<u64>,
+        highest_ns: u64,
+        missed: u64,
+        clamped: u64,
+    ) -> LatencyHist {
+        let mut h = LatencyHist::new(highest_ns);
+        for v in hist.iter_recorded() {
+            let n = v.count_at_value();
+            let value = v.value_iterated_to();
+            let value = if value > h.highest_ns {
+                h.clamped = h.clamped.saturating_add(n);
+                h.highest_ns
+            } else {
+                value
+            };
+            let _ = h.hist.record_n(value, n);
+        }
+        h.clamped = h.clamped.saturating_add(clamped);
+        h.missed = missed;
+        h
+    }
+
     /// Records one value. Never allocates. A value above [`Self::highest_ns`] is recorded as
     /// `highest_ns` and counted in [`Self::clamped`]: outliers are never dropped.
     #[inline]
@@ -211,6 +237,21 @@ mod tests {
         let mut h = LatencyHist::new(u64::MAX);
         h.record(u64::MAX);
         assert_eq!(h.clamped(), 1);
+    }
+
+    #[test]
+    fn from_parts_keeps_samples_and_counters() {
+        let mut a = LatencyHist::new(1_000_000);
+        for v in [10, 20, 5000, 999_000] {
+            a.record(v);
+        }
+        let b = LatencyHist::from_parts(a.histogram(), 1_000_000, 4, 1);
+        assert_eq!(b.summary().count, 4);
+        assert_eq!((b.missed(), b.clamped()), (4, 1));
+        assert_eq!(b.summary().p50_ns, a.summary().p50_ns);
+        assert_eq!(b.summary().max_ns, a.summary().max_ns);
+        let c = LatencyHist::from_parts(a.histogram(), 10_000, 0, 0);
+        assert_eq!((c.count(), c.clamped()), (4, 1));
     }
 
     #[test]

@@ -1,7 +1,10 @@
-//! `eha bench --loop` from the outside: bad arguments are refused in one line with exit code 2 before
-//! anything runs, and a short run writes files that parse back, with ratios computed from its own numbers.
+//! `eha bench` from the outside: bad arguments are refused in one line with exit code 2 before anything
+//! runs, and short runs (one part, and the whole suite) write files that parse back (percentile files,
+//! interval logs, cyclictest-format histograms; with HistogramLogProcessor too when Debian's
+//! libhdrhistogram-java is installed), with ratios computed from the same run's numbers.
 //! Nothing here asserts a latency figure (those are measured and reported, never asserted).
 
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -24,12 +27,16 @@ fn bad_arguments_exit_2_with_one_line_naming_the_flag() {
         (&["--duration", "ten"], "--duration"),
         (&["--duration", "-5s"], "--duration"),
         (&["--spin", "90us"], "--spin"),
+        (&["--rate", "10"], "--rate"),
+        (&["--rate", "3kHz"], "--rate"),
+        (&["--rate", "1GHz"], "--rate"),
+        (&["--rate", "10kHz", "--period", "100us"], "--rate"),
+        (&["--load", "heavy"], "--load"),
+        (&["--loop", "--load", "x"], "--load"),
+        (&["--e2e", "--duration", "1ms"], "--duration"),
     ];
     for (args, flag) in cases {
-        let out = run_with_timeout(
-            eha().arg("bench").arg("--loop").args(*args),
-            Duration::from_secs(30),
-        );
+        let out = run_with_timeout(eha().arg("bench").args(*args), Duration::from_secs(30));
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", out.stderr);
         let lines: Vec<&str> = out.stderr.lines().collect();
         assert_eq!(lines.len(), 1, "{args:?}: one line, got {:?}", out.stderr);
@@ -40,6 +47,24 @@ fn bad_arguments_exit_2_with_one_line_naming_the_flag() {
         );
         assert!(!out.stderr.contains("panicked"), "{args:?}");
     }
+}
+
+#[test]
+fn stress_ng_load_needs_stress_ng() {
+    let installed = std::env::var_os("PATH")
+        .map(|p| std::env::split_paths(&p).any(|d| d.join("stress-ng").is_file()))
+        .unwrap_or(false);
+    if installed {
+        eprintln!("stress-ng is installed: the refusal is not testable here");
+        return;
+    }
+    let out = run_with_timeout(
+        eha().args(["bench", "--load", "stress-ng", "--duration", "200ms"]),
+        Duration::from_secs(30),
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
+    assert_eq!(out.stderr.lines().count(), 1, "{}", out.stderr);
+    assert!(out.stderr.contains("--load stress-ng"), "{}", out.stderr);
 }
 
 #[test]
@@ -60,8 +85,103 @@ fn existing_output_directory_is_refused_untouched() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
 
+/// `num / den` of two summaries' fields equals the report's ratio, at every percentile the report has.
+fn check_ratios(ratio: &serde_json::Value, num: &serde_json::Value, den: &serde_json::Value) {
+    for (key, field) in [
+        ("max", "max_ns"),
+        ("p9999", "p9999_ns"),
+        ("p999", "p999_ns"),
+        ("p99", "p99_ns"),
+        ("p90", "p90_ns"),
+        ("p50", "p50_ns"),
+    ] {
+        let n = num[field].as_u64().unwrap() as f64;
+        let d = den[field].as_u64().unwrap() as f64;
+        if d > 0.0 {
+            let r = ratio[key]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{key} in {ratio}"));
+            assert!((r - n / d).abs() < 1e-12, "{key}: {r} vs {n}/{d}");
+        } else {
+            assert!(ratio[key].is_null(), "{key}: no baseline, no ratio");
+        }
+    }
+}
+
+/// The files of one part parse back: each named percentile file's total is `counts[name]`, the interval
+/// log's intervals tagged `name` add up to it, the cyclictest-format columns total `columns`, and both plots
+/// are SVG.
+fn check_part_files(dir: &Path, counts: &[(&str, u64)], columns: &[u64]) {
+    for (name, count) in counts {
+        let text = std::fs::read_to_string(dir.join(format!("{name}.percentiles.txt")))
+            .unwrap_or_else(|e| panic!("{name}.percentiles.txt in {}: {e}", dir.display()));
+        let d = latency::export::percentiles::parse_percentile_distribution(&text).unwrap();
+        assert_eq!(d.footer.total_count, *count, "{name}");
+        if *count > 0 {
+            assert_eq!(d.rows.last().unwrap().total_count, *count, "{name}");
+        }
+    }
+    let log = std::fs::read(dir.join("latency.hlog")).unwrap();
+    let intervals = latency::export::interval_log::read_interval_log(&log).unwrap();
+    for (name, count) in counts {
+        let tagged: Vec<_> = intervals
+            .iter()
+            .filter(|iv| iv.tag.as_deref() == Some(*name))
+            .collect();
+        if tagged.is_empty() {
+            continue; // not every percentile file has an interval (the ipc forward figure)
+        }
+        let n: u64 = tagged.iter().map(|iv| iv.histogram.len()).sum();
+        assert_eq!(n, *count, "{name}: intervals add up to the figure's count");
+    }
+    let hist = std::fs::read_to_string(dir.join("histogram.txt")).unwrap();
+    let parsed = latency::export::cyclictest::parse_cyclictest_hist(&hist).unwrap();
+    assert_eq!(parsed.total, columns, "{}", dir.display());
+    for svg in ["percentiles.svg", "histogram.svg"] {
+        let text = std::fs::read_to_string(dir.join(svg)).unwrap();
+        assert!(text.contains("<svg"), "{svg}");
+    }
+}
+
+/// Debian's HdrHistogram jar, when installed with a java to run it.
+fn hdrhistogram_jar() -> Option<std::path::PathBuf> {
+    let jar = Path::new("/usr/share/java/hdrhistogram.jar");
+    let java = Command::new("java").arg("-version").output().ok()?;
+    (jar.is_file() && java.status.success()).then(|| jar.to_path_buf())
+}
+
+/// HistogramLogProcessor reads our interval log: its percentile output for `tag` has the expected count.
+fn check_with_histogram_log_processor(hlog: &Path, tag: &str, count: u64) {
+    let Some(jar) = hdrhistogram_jar() else {
+        eprintln!("HistogramLogProcessor not installed (libhdrhistogram-java): skipped");
+        return;
+    };
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-hlp").unwrap();
+    let outp = base.path().join("out");
+    let f = run_with_timeout(
+        Command::new("java")
+            .arg("-cp")
+            .arg(&jar)
+            .arg("org.HdrHistogram.HistogramLogProcessor")
+            .arg("-i")
+            .arg(hlog)
+            .args(["-tag", tag, "-outputValueUnitRatio", "1000", "-o"])
+            .arg(&outp),
+        Duration::from_secs(60),
+    );
+    assert_eq!(f.status.code(), Some(0), "{}", f.stderr);
+    let hgrm = std::fs::read_to_string(base.path().join("out.hgrm")).unwrap();
+    let d = latency::export::percentiles::parse_percentile_distribution(&hgrm)
+        .unwrap_or_else(|e| panic!("HistogramLogProcessor's .hgrm: {e}\n{hgrm}"));
+    assert_eq!(d.footer.total_count, count, "{tag}");
+}
+
+fn count(summary: &serde_json::Value) -> u64 {
+    summary["count"].as_u64().unwrap()
+}
+
 #[test]
-fn short_run_writes_files_and_ratios_from_its_own_numbers() {
+fn loop_part_writes_files_and_ratios_from_its_own_numbers() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-run").unwrap();
     let dir = base.path().join("out");
     let out = run_with_timeout(
@@ -82,7 +202,10 @@ fn short_run_writes_files_and_ratios_from_its_own_numbers() {
     assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
     let report: serde_json::Value =
         serde_json::from_str(&out.stdout).expect("--json prints one object");
-    let arms = report["arms"].as_array().unwrap();
+    assert_eq!(report["config"]["parts"], serde_json::json!(["loop"]));
+    assert!(report["machine"]["kernel"].is_string());
+    let part = &report["parts"]["loop"];
+    let arms = part["arms"].as_array().unwrap();
     assert_eq!(arms.len(), 2);
     assert_eq!(arms[0]["name"], "bare");
     assert_eq!(arms[1]["name"], "executor");
@@ -100,81 +223,167 @@ fn short_run_writes_files_and_ratios_from_its_own_numbers() {
         );
         assert!(min <= p50 && p50 <= p99 && p99 <= max);
     }
-    let ratio = &report["ratio_executor_vs_bare"];
-    for (key, field) in [("p50", "p50_ns"), ("p99", "p99_ns"), ("p999", "p999_ns")] {
-        let num = arms[1]["wake_latency"][field].as_u64().unwrap() as f64;
-        let den = arms[0]["wake_latency"][field].as_u64().unwrap() as f64;
-        if den > 0.0 {
-            let r = ratio[key].as_f64().unwrap();
-            assert!((r - num / den).abs() < 1e-12, "{key}: {r} vs {num}/{den}");
-        }
+    check_ratios(
+        &part["ratio_executor_vs_bare"],
+        &arms[1]["wake_latency"],
+        &arms[0]["wake_latency"],
+    );
+    // The goals judge the same ratios.
+    let goals = report["goals"].as_array().unwrap();
+    assert_eq!(goals.len(), 2);
+    assert_eq!(goals[0]["value"], part["ratio_executor_vs_bare"]["p99"]);
+    assert_eq!(goals[1]["value"], part["ratio_executor_vs_bare"]["p999"]);
+    for g in goals {
+        let met = g["value"].as_f64().is_some_and(|v| v <= 1.1);
+        assert_eq!(g["met"], met, "{g}");
     }
-    for f in [
-        "bare.percentiles.txt",
-        "executor.percentiles.txt",
-        "latency.hlog",
-        "histogram.txt",
-        "bench.json",
-    ] {
-        assert!(dir.join(f).is_file(), "{f} written");
-    }
-    // The percentile files and the interval log parse back and agree with the report.
-    for name in ["bare", "executor"] {
-        let text = std::fs::read_to_string(dir.join(format!("{name}.percentiles.txt"))).unwrap();
-        let rows = latency::export::percentiles::parse_percentiles(&text).unwrap();
-        assert_eq!(rows.last().unwrap().total_count, 3000, "{name}");
-    }
-    let log = std::fs::read(dir.join("latency.hlog")).unwrap();
-    let intervals = latency::export::interval_log::read_interval_log(&log).unwrap();
-    assert_eq!(intervals.len(), 6);
-    for name in ["bare", "executor"] {
-        let n: u64 = intervals
-            .iter()
-            .filter(|iv| iv.tag.as_deref() == Some(name))
-            .map(|iv| iv.histogram.len())
-            .sum();
-        assert_eq!(n, 3000, "{name} intervals add up to the loop's count");
-    }
-    let hist = std::fs::read_to_string(dir.join("histogram.txt")).unwrap();
-    let parsed = latency::export::cyclictest::parse_cyclictest_hist(&hist).unwrap();
-    assert_eq!(parsed.bins.len(), 2);
-    assert_eq!(parsed.total, vec![3000, 3000]);
+    assert!(dir.join("bench.json").is_file());
+    assert!(dir.join("summary.txt").is_file());
+    check_part_files(
+        &dir.join("loop"),
+        &[("bare", 3000), ("executor", 3000)],
+        &[3000, 3000],
+    );
+    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "bare", 3000);
+    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "executor", 3000);
 }
 
 #[test]
-fn ipc_bench_ratio_comes_from_its_own_numbers() {
-    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-ipc").unwrap();
+fn short_suite_writes_every_part_and_ratios_from_its_own_numbers() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-suite").unwrap();
     let dir = base.path().join("out");
     let out = run_with_timeout(
         eha()
             .args([
                 "bench",
-                "--ipc",
                 "--duration",
                 "1s",
                 "--slice",
                 "100ms",
+                "--rate",
+                "20kHz",
                 "--json",
                 "--out",
             ])
             .arg(&dir),
-        Duration::from_secs(120),
+        Duration::from_secs(240),
     );
     assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
     let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("--json prints one object");
-    let arms = r["arms"].as_array().unwrap();
+    assert_eq!(
+        r["config"]["parts"],
+        serde_json::json!(["loop", "ipc", "e2e"])
+    );
+    assert_eq!(r["config"]["period_ns"], 50_000);
+    assert_eq!(r["load"]["kind"], "none");
+    // The JSON written and the JSON printed are the same report.
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap()).unwrap();
+    assert_eq!(written, r);
+
+    // loop: 1 s in 100 ms slices over two loops at 50 us: 5 slices of 2000 wake-ups each.
+    let lp = &r["parts"]["loop"];
+    let arms = lp["arms"].as_array().unwrap();
+    for a in arms {
+        assert_eq!(count(&a["wake_latency"]), 10_000, "{a}");
+    }
+    check_ratios(
+        &lp["ratio_executor_vs_bare"],
+        &arms[1]["wake_latency"],
+        &arms[0]["wake_latency"],
+    );
+    check_part_files(
+        &dir.join("loop"),
+        &[("bare", 10_000), ("executor", 10_000)],
+        &[10_000, 10_000],
+    );
+
+    // ipc: project over raw, one-way and round trip, from the same run.
+    let ipc = &r["parts"]["ipc"];
+    let arms = ipc["arms"].as_array().unwrap();
     assert_eq!(arms[0]["name"], "project");
     assert_eq!(arms[1]["name"], "raw");
-    for (key, field) in [("p50", "p50_ns"), ("p99", "p99_ns"), ("p999", "p999_ns")] {
-        let num = arms[0]["one_way"][field].as_u64().unwrap() as f64;
-        let den = arms[1]["one_way"][field].as_u64().unwrap() as f64;
-        if den > 0.0 {
-            let ratio = r["ratio_project_vs_raw"][key].as_f64().unwrap();
-            assert!((ratio - num / den).abs() < 1e-12, "{key}");
+    check_ratios(
+        &ipc["ratio_project_vs_raw"],
+        &arms[0]["one_way"],
+        &arms[1]["one_way"],
+    );
+    check_ratios(
+        &ipc["ratio_round_trip_project_vs_raw"],
+        &arms[0]["round_trip"],
+        &arms[1]["round_trip"],
+    );
+    let (p, w) = (count(&arms[0]["one_way"]), count(&arms[1]["one_way"]));
+    assert!(p > 1000 && w > 1000);
+    assert_eq!(count(&arms[0]["round_trip"]), p);
+    check_part_files(
+        &dir.join("ipc"),
+        &[
+            ("project", p),
+            ("raw", w),
+            ("project-round-trip", p),
+            ("raw-round-trip", w),
+        ],
+        &[p, w, p, w],
+    );
+
+    // e2e: the figures read back from the two-process run equal the run's own histograms.
+    let e2e = &r["parts"]["e2e"];
+    let figures = e2e["figures"].as_array().unwrap();
+    let names: Vec<&str> = figures
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "plant.round_trip",
+            "plant.command_age",
+            "plant.wake",
+            "plant.exec",
+            "control.wake",
+            "control.exec",
+            "control.sample_age"
+        ]
+    );
+    let run_dir = Path::new(e2e["run_dir"].as_str().unwrap());
+    let own: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run_dir.join("plant.histograms.json")).unwrap(),
+    )
+    .unwrap();
+    for (fig, key) in [
+        (0, "round_trip"),
+        (1, "command_age"),
+        (2, "wake"),
+        (3, "exec"),
+    ] {
+        let s = &figures[fig]["summary"];
+        for field in ["count", "min_ns", "p50_ns", "p99_ns", "p999_ns", "max_ns"] {
+            assert_eq!(s[field], own[key][field], "{key}.{field}");
         }
     }
-    for a in arms {
-        assert!(a["one_way"]["count"].as_u64().unwrap() > 1000, "{a}");
-    }
-    assert!(dir.join("latency.hlog").is_file());
+    // A late command is a missed period of the sensor -> applied figure.
+    assert_eq!(
+        figures[0]["summary"]["missed"],
+        e2e["counters"]["late_commands"]
+    );
+    // 1 s at 20 kHz.
+    assert_eq!(e2e["ticks"], 20_000);
+    let counts: Vec<(&str, u64)> = figures
+        .iter()
+        .map(|f| (f["name"].as_str().unwrap(), count(&f["summary"])))
+        .collect();
+    let columns: Vec<u64> = counts
+        .iter()
+        .filter(|(n, _)| !n.ends_with(".exec"))
+        .map(|c| c.1)
+        .collect();
+    check_part_files(&dir.join("e2e"), &counts, &columns);
+    check_with_histogram_log_processor(
+        &dir.join("e2e/latency.hlog"),
+        "plant.round_trip",
+        counts[0].1,
+    );
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
+    assert!(summary.contains("machine: "), "{summary}");
 }

@@ -1,4 +1,10 @@
-//! `eha bench --loop`: the executor's loop against a bare clock_nanosleep loop (cyclictest's method).
+//! `eha bench`: the benchmark suite, and its loop part (`--loop`): the executor's loop against a bare
+//! clock_nanosleep loop (cyclictest's method).
+//!
+//! The suite runs its parts one after the other, each for `--duration`, under one background load
+//! ([`super::load`]): `loop` (this file), `ipc` ([`super::bench_ipc`]) and `e2e` ([`super::bench_e2e`]). It
+//! writes `bench.json` (every part, the machine, the load, the goals), `summary.txt` (what the terminal
+//! shows) and one subdirectory of files per part ([`super::bench_files`]).
 //!
 //! Both loops use the same wait strategy (sleep to an absolute release on CLOCK_MONOTONIC) and the same
 //! handling of missed periods (skip to the newest release, every skipped period counted). They alternate in
@@ -19,6 +25,8 @@ use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
 use super::bench_files::{write_bench_files, LoggedSlice};
+use super::doctor::MachineInfo;
+use super::load::{Load, LoadDescription, LoadKind};
 use crate::error::{CliError, CliResult, EXIT_OK};
 use crate::outputs::run_dir::create_run_dir;
 
@@ -30,17 +38,21 @@ const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// Arguments of `eha bench`.
 #[derive(Debug, clap::Args)]
 pub struct BenchArgs {
-    /// Timer baseline vs the executor's loop: a bare clock_nanosleep loop and the executor with the same wait
-    /// strategy, alternating in slices within one run on the same CPU and priority. (The only part so far;
-    /// `eha bench` with no part runs it.)
+    /// Part: timer baseline vs the executor's loop (a bare clock_nanosleep loop and the executor with the
+    /// same wait strategy, alternating in slices within one run on the same CPU and priority). With no part
+    /// flag, `eha bench` runs every part (loop, ipc, e2e).
     #[arg(long = "loop")]
     pub loop_part: bool,
-    /// IPC latency: one-way latency through the project's channels between two processes (busy polling,
-    /// normal priority, one process per CPU) beside a raw iceoryx2 ping-pong of the same payload sizes,
-    /// alternating in slices within one run. Uses --duration, --slice, --out and --json.
+    /// Part: IPC latency, one-way and round trip through the project's channels between two processes (busy
+    /// polling, normal priority, one process per CPU) beside a raw iceoryx2 ping-pong of the same payload
+    /// sizes, alternating in slices within one run.
     #[arg(long)]
     pub ipc: bool,
-    /// Loop period (e.g. 100us, 50us).
+    /// Part: end to end in the running two-process system: `eha run` of a generated scenario at --period
+    /// for --duration; sensor -> applied command, command age, both processes' wake-up and execution times.
+    #[arg(long)]
+    pub e2e: bool,
+    /// Loop period (e.g. 100us, 50us, 20us; 10us to 1s).
     #[arg(
         long,
         default_value = "100us",
@@ -48,7 +60,24 @@ pub struct BenchArgs {
         allow_hyphen_values = true
     )]
     pub period: String,
-    /// Total measuring time, shared by the loops.
+    /// Loop rate instead of --period (e.g. 10kHz, 20kHz, 50kHz; 1Hz to 100kHz, a whole number of ns).
+    #[arg(
+        long,
+        value_name = "RATE",
+        allow_hyphen_values = true,
+        conflicts_with = "period"
+    )]
+    pub rate: Option<String>,
+    /// Background load during every part: none, builtin (CPU spinners, a memory streamer and a syscall
+    /// thread at normal priority) or stress-ng (when installed).
+    #[arg(
+        long,
+        default_value = "none",
+        value_name = "LOAD",
+        allow_hyphen_values = true
+    )]
+    pub load: String,
+    /// Measuring time of each part.
     #[arg(
         long,
         default_value = "10s",
@@ -56,7 +85,7 @@ pub struct BenchArgs {
         allow_hyphen_values = true
     )]
     pub duration: String,
-    /// Length of one slice of the rotation.
+    /// Length of one slice of a rotation (loop and ipc parts).
     #[arg(
         long,
         default_value = "500ms",
@@ -64,10 +93,10 @@ pub struct BenchArgs {
         allow_hyphen_values = true
     )]
     pub slice: String,
-    /// CPU to run on (default: the last CPU, where the real-time processes run).
+    /// CPU the loop part runs on (default: the last CPU, where the real-time processes run).
     #[arg(long, value_name = "N", allow_hyphen_values = true)]
     pub cpu: Option<String>,
-    /// SCHED_FIFO priority, 1-99 (a one-line warning and SCHED_OTHER where not permitted).
+    /// SCHED_FIFO priority of the loop part, 1-99 (a one-line warning and SCHED_OTHER where not permitted).
     #[arg(
         long,
         default_value = "80",
@@ -75,10 +104,11 @@ pub struct BenchArgs {
         allow_hyphen_values = true
     )]
     pub priority: String,
-    /// Also measure the executor with sleep-then-spin: sleep to release minus MARGIN, then spin (bounded).
+    /// Loop part: also measure the executor with sleep-then-spin (sleep to release minus MARGIN, then a
+    /// bounded spin).
     #[arg(long, value_name = "MARGIN", allow_hyphen_values = true)]
     pub spin: Option<String>,
-    /// Output directory (must not exist). Default: runs/<UTC time>-bench-loop.
+    /// Output directory (must not exist). Default: runs/<UTC time>-bench. One subdirectory per part.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Print the results as one JSON object instead of the summary.
@@ -129,125 +159,379 @@ pub struct LoopBenchRun {
     steps: Vec<StepJson>,
 }
 
-/// Executor over bare loop, at one percentile.
+/// A measured figure over its baseline from the same run (interleaved slices), at each percentile, tails
+/// first. `None` where the baseline is 0 (no samples).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Ratios {
-    pub p50: Option<f64>,
-    pub p99: Option<f64>,
+    pub max: Option<f64>,
+    pub p9999: Option<f64>,
     pub p999: Option<f64>,
+    pub p99: Option<f64>,
+    pub p90: Option<f64>,
+    pub p50: Option<f64>,
 }
 
 impl Ratios {
-    fn of(num: &Summary, den: &Summary) -> Ratios {
-        let r = |a: u64, b: u64| {
-            if b == 0 {
-                None
-            } else {
-                Some(a as f64 / b as f64)
-            }
-        };
+    /// `num / den` at every percentile, both from the same run.
+    pub fn of(num: &Summary, den: &Summary) -> Ratios {
+        let r = |a: u64, b: u64| (b > 0).then(|| a as f64 / b as f64);
         Ratios {
-            p50: r(num.p50_ns, den.p50_ns),
-            p99: r(num.p99_ns, den.p99_ns),
+            max: r(num.max_ns, den.max_ns),
+            p9999: r(num.p9999_ns, den.p9999_ns),
             p999: r(num.p999_ns, den.p999_ns),
+            p99: r(num.p99_ns, den.p99_ns),
+            p90: r(num.p90_ns, den.p90_ns),
+            p50: r(num.p50_ns, den.p50_ns),
         }
     }
-    /// `ratio p50=1.02 p99=1.05 p99.9=1.08`
+    /// `ratio max=1.30 p99.9=1.08 p99.99=1.10 p99=1.05 p90=1.01 p50=1.02` (max and p99.9 first).
     pub fn line(&self) -> String {
         let f = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.2}"));
         format!(
-            "ratio p50={} p99={} p99.9={}",
-            f(self.p50),
+            "ratio max={} p99.9={} p99.99={} p99={} p90={} p50={}",
+            f(self.max),
+            f(self.p999),
+            f(self.p9999),
             f(self.p99),
-            f(self.p999)
+            f(self.p90),
+            f(self.p50)
         )
     }
 }
 
+/// A goal of DESIGN.md section 8, judged on this run's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct Goal {
+    pub part: &'static str,
+    pub name: String,
+    /// The figure judged (a ratio or nanoseconds); `None` when not measurable in this run.
+    pub value: Option<f64>,
+    pub limit: f64,
+    pub met: bool,
+}
+
+impl Goal {
+    pub fn at_most(
+        part: &'static str,
+        name: impl Into<String>,
+        value: Option<f64>,
+        limit: f64,
+    ) -> Goal {
+        Goal {
+            part,
+            name: name.into(),
+            value,
+            limit,
+            met: value.is_some_and(|v| v <= limit),
+        }
+    }
+    pub fn line(&self) -> String {
+        format!(
+            "{:<4} {}: {} <= {}: {}",
+            self.part,
+            self.name,
+            self.value.map_or("n/a".to_string(), |v| format!("{v:.3}")),
+            self.limit,
+            if self.met { "met" } else { "NOT met" }
+        )
+    }
+}
+
+/// What one part of the suite measured: its JSON object, its summary lines and its goals.
+pub struct Part {
+    pub name: &'static str,
+    pub json: serde_json::Value,
+    pub lines: Vec<String>,
+    pub goals: Vec<Goal>,
+}
+
+/// The executor's goal (DESIGN.md section 8): within 1.1x of the bare loop at p99 and p99.9.
+pub const LOOP_GOAL_RATIO: f64 = 1.1;
+
+/// The suite's settings shared by every part.
+#[derive(Debug, Clone, Serialize)]
+pub struct SuiteConfig {
+    pub parts: Vec<&'static str>,
+    pub period_ns: u64,
+    pub rate_hz: f64,
+    /// Measuring time of each part.
+    pub duration_ns: u64,
+    pub load: LoadKind,
+}
+
 #[derive(Debug, Serialize)]
-struct LoopBenchReport<'a> {
+struct SuiteReport<'a> {
     schema_version: u32,
     bench: &'static str,
-    config: &'a LoopBenchConfig,
-    rt_setup: Vec<StepJson>,
-    machine: serde_json::Value,
-    arms: &'a [ArmResult],
-    /// executor / bare, same run, interleaved.
-    ratio_executor_vs_bare: Ratios,
-    ratio_spin_vs_bare: Option<Ratios>,
+    config: &'a SuiteConfig,
+    load: &'a LoadDescription,
+    machine: &'a MachineInfo,
+    /// Each part's object, by name (`loop`, `ipc`, `e2e`).
+    parts: serde_json::Map<String, serde_json::Value>,
+    goals: Vec<Goal>,
+    reading: &'static str,
     out_dir: String,
 }
 
+const READING: &str = "figures in ns (summary lines in us), max and p99.9 first; missed periods are counted, never \
+                       dropped; ratios divide figures of the same run, whose arms alternate in slices; files per \
+                       part: <name>.percentiles.txt (HdrHistogram percentile distribution, us), latency.hlog \
+                       (HdrHistogram interval log, ns, one tagged interval per slice: HistogramLogProcessor -i \
+                       latency.hlog -tag <name> -outputValueUnitRatio 1000), histogram.txt (cyclictest \
+                       --histfile format, 1 us bins), percentiles.svg, histogram.svg";
+
+/// The period from `--rate` or `--period`.
+pub fn resolve_period(args: &BenchArgs) -> Result<u64, CliError> {
+    match &args.rate {
+        None => parse_dur("--period", &args.period, 10_000, 1_000_000_000),
+        Some(text) => parse_rate(text),
+    }
+}
+
+/// `10kHz`, `20kHz`, `50kHz`, `10000Hz`, `1MHz` -> period in ns (1 Hz to 100 kHz, a whole number of ns).
+pub fn parse_rate(text: &str) -> Result<u64, CliError> {
+    let bad = |why: &str| {
+        CliError::invalid(format!(
+            "--rate {text}: {why} (valid 1Hz to 100kHz giving a whole number of ns, e.g. 10kHz, 20kHz, 50kHz)"
+        ))
+    };
+    let t = text.trim();
+    let lower = t.to_ascii_lowercase();
+    let (num, mult) = if let Some(n) = lower.strip_suffix("khz") {
+        (n, 1_000.0)
+    } else if let Some(n) = lower.strip_suffix("mhz") {
+        (n, 1_000_000.0)
+    } else if let Some(n) = lower.strip_suffix("hz") {
+        (n, 1.0)
+    } else {
+        return Err(bad("needs a unit Hz, kHz or MHz"));
+    };
+    let v: f64 = num.trim().parse().map_err(|_| bad("not a number"))?;
+    let hz = v * mult;
+    if !hz.is_finite() || !(1.0..=100_000.0).contains(&hz) {
+        return Err(bad("out of range"));
+    }
+    let period = 1e9 / hz;
+    if (period - period.round()).abs() > 1e-6 {
+        return Err(bad("the period is not a whole number of ns"));
+    }
+    Ok(period.round() as u64)
+}
+
+/// Runs `eha bench`: the selected parts (all of them without a part flag) under the chosen load.
+pub fn run(args: &BenchArgs) -> CliResult {
+    let mut parts = Vec::new();
+    if args.loop_part {
+        parts.push("loop");
+    }
+    if args.ipc {
+        parts.push("ipc");
+    }
+    if args.e2e {
+        parts.push("e2e");
+    }
+    if parts.is_empty() {
+        parts = vec!["loop", "ipc", "e2e"];
+    }
+    // Every flag is checked before anything runs or is written.
+    let period_ns = resolve_period(args)?;
+    let loop_cfg = validate(args)?;
+    let ipc_cfg = if parts.contains(&"ipc") {
+        Some(super::bench_ipc::validate(args)?)
+    } else {
+        None
+    };
+    let e2e_cfg = super::bench_e2e::validate(args, period_ns)?;
+    let load_kind = LoadKind::parse(&args.load)?;
+    Load::check(load_kind)?;
+    let suite = SuiteConfig {
+        parts: parts.clone(),
+        period_ns,
+        rate_hz: 1e9 / period_ns as f64,
+        duration_ns: loop_cfg.duration_ns,
+        load: load_kind,
+    };
+    let out = create_run_dir(args.out.as_deref(), "bench")?;
+    let machine = super::doctor::machine_description();
+    // Bounds stress-ng's own run time should this process die: every part, plus start-up, with a margin.
+    let max_s = (suite.duration_ns / 1_000_000_000 + 30) * parts.len() as u64 + 60;
+    let load = Load::start(load_kind, online_cpus().len(), max_s)?;
+    let mut results = Vec::new();
+    for &name in &parts {
+        let dir = out.join(name);
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| CliError::infra(format!("{}: cannot create: {e}", dir.display())))?;
+        let part = match name {
+            "loop" => run_loop_part(&loop_cfg, &dir)?,
+            "ipc" => super::bench_ipc::run_part(ipc_cfg.as_ref().expect("validated"), &dir)?,
+            _ => super::bench_e2e::run_part(&e2e_cfg, &dir)?,
+        };
+        results.push(part);
+    }
+    let load = load.stop();
+    let mut map = serde_json::Map::new();
+    let mut goals = Vec::new();
+    for p in &results {
+        map.insert(p.name.to_string(), p.json.clone());
+        goals.extend(p.goals.iter().cloned());
+    }
+    let report = SuiteReport {
+        schema_version: 2,
+        bench: "suite",
+        config: &suite,
+        load: &load,
+        machine: &machine,
+        parts: map,
+        goals,
+        reading: READING,
+        out_dir: out.display().to_string(),
+    };
+    let json = serde_json::to_string_pretty(&report)
+        .map_err(|e| CliError::infra(format!("bench report: {e}")))?;
+    let path = out.join("bench.json");
+    std::fs::write(&path, &json)
+        .map_err(|e| CliError::infra(format!("{}: {e}", path.display())))?;
+    let text = summary_text(&report, &results);
+    let path = out.join("summary.txt");
+    std::fs::write(&path, &text)
+        .map_err(|e| CliError::infra(format!("{}: {e}", path.display())))?;
+    if args.json {
+        println!("{json}");
+    } else {
+        print!("{text}");
+    }
+    Ok(EXIT_OK)
+}
+
+fn summary_text(report: &SuiteReport<'_>, parts: &[Part]) -> String {
+    let c = report.config;
+    let mut t = format!(
+        "eha bench: {} at period {} ({:.0} Hz), {} per part, load {}\n",
+        c.parts.join(" + "),
+        Ns(c.period_ns),
+        c.rate_hz,
+        Ns(c.duration_ns),
+        report.load.what
+    );
+    t.push_str(&format!(
+        "machine: {}\n",
+        super::doctor::machine_line(report.machine)
+    ));
+    t.push_str("(max and p99.9 first; missed periods counted, never dropped; ratios from the same run, interleaved)\n");
+    for p in parts {
+        for l in &p.lines {
+            t.push_str(l);
+            t.push('\n');
+        }
+    }
+    if !report.goals.is_empty() {
+        t.push_str("goals (DESIGN.md section 8):\n");
+        for g in &report.goals {
+            t.push_str(&format!("  {}\n", g.line()));
+        }
+    }
+    t.push_str(&format!("files: {}\n", report.out_dir));
+    t
+}
+
+/// The loop part: measures, writes its files into `dir` and describes what it found.
+pub fn run_loop_part(cfg: &LoopBenchConfig, dir: &Path) -> Result<Part, CliError> {
+    let run = run_loop_bench(cfg)?;
+    write_files(dir, &run)?;
+    let (arms, steps) = (run.arms, run.steps);
+    let ratio = Ratios::of(&arms[1].wake_latency, &arms[0].wake_latency);
+    let spin_ratio = arms
+        .get(2)
+        .map(|a| Ratios::of(&a.wake_latency, &arms[0].wake_latency));
+    let goals = vec![
+        Goal::at_most(
+            "loop",
+            "executor / bare wake-up latency at p99",
+            ratio.p99,
+            LOOP_GOAL_RATIO,
+        ),
+        Goal::at_most(
+            "loop",
+            "executor / bare wake-up latency at p99.9",
+            ratio.p999,
+            LOOP_GOAL_RATIO,
+        ),
+    ];
+    let mut lines = vec![format!(
+        "loop: bare clock_nanosleep loop vs executor, period {}, {} in slices of {} rotating {} loops, CPU {}, \
+         requested SCHED_FIFO {}",
+        Ns(cfg.period_ns),
+        Ns(cfg.duration_ns),
+        Ns(cfg.slice_ns),
+        arms.len(),
+        cfg.cpu,
+        cfg.priority
+    )];
+    for s in &steps {
+        if s.verdict != "ok" {
+            lines.push(format!(
+                "  rt {:<14} {:<9} {}",
+                s.name, s.verdict, s.in_effect
+            ));
+        }
+    }
+    lines.push("  wake-up latency:".into());
+    for a in &arms {
+        lines.push(format!("    {:<14} {}", a.name, a.wake_latency.line_us()));
+    }
+    for a in &arms {
+        if let Some(e) = &a.exec_time {
+            lines.push(format!(
+                "    {:<14} exec (empty body + bookkeeping) {}",
+                a.name,
+                e.line_us()
+            ));
+        }
+    }
+    lines.push(format!("  executor/bare {}", ratio.line()));
+    if let Some(r) = &spin_ratio {
+        lines.push(format!("  executor-spin/bare {}", r.line()));
+    }
+    for a in &arms {
+        let s = &a.wake_latency;
+        let releases = s.count + s.missed;
+        if s.missed > 0 {
+            lines.push(format!(
+                "  {}: {} of {} periods missed ({:.2} %){}",
+                a.name,
+                s.missed,
+                releases,
+                100.0 * s.missed as f64 / releases.max(1) as f64,
+                if s.p50_ns >= cfg.period_ns / 2 {
+                    ": the host's wake-up latency is of the order of the period; it cannot keep up here"
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+    let json = serde_json::json!({
+        "config": cfg,
+        "rt_setup": steps,
+        "arms": arms,
+        "ratio_executor_vs_bare": ratio,
+        "ratio_spin_vs_bare": spin_ratio,
+    });
+    Ok(Part {
+        name: "loop",
+        json,
+        lines,
+        goals,
+    })
+}
+
+/// One step of the real-time setup, as requested and as read back.
 #[derive(Debug, Serialize)]
 struct StepJson {
     name: &'static str,
     requested: String,
     in_effect: String,
     verdict: String,
-}
-
-/// Runs `eha bench`.
-pub fn run(args: &BenchArgs) -> CliResult {
-    if args.ipc {
-        return super::bench_ipc::run(args);
-    }
-    let cfg = validate(args)?;
-    let _ = args.loop_part; // the only part for now: runs with or without the flag
-    let out = create_run_dir(args.out.as_deref(), "bench-loop")?;
-    let run = run_loop_bench(&cfg)?;
-    write_files(&out, &run)?;
-    let (arms, steps) = (run.arms, run.steps);
-    let ratio = Ratios::of(&arms[1].wake_latency, &arms[0].wake_latency);
-    let spin_ratio = arms
-        .get(2)
-        .map(|a| Ratios::of(&a.wake_latency, &arms[0].wake_latency));
-    let report = LoopBenchReport {
-        schema_version: 1,
-        bench: "loop",
-        config: &cfg,
-        rt_setup: steps,
-        machine: serde_json::to_value(super::doctor::machine_description())
-            .unwrap_or(serde_json::Value::Null),
-        arms: &arms,
-        ratio_executor_vs_bare: ratio,
-        ratio_spin_vs_bare: spin_ratio,
-        out_dir: out.display().to_string(),
-    };
-    let json = serde_json::to_string_pretty(&report)
-        .map_err(|e| CliError::infra(format!("bench report: {e}")))?;
-    std::fs::write(out.join("bench.json"), &json)
-        .map_err(|e| CliError::infra(format!("{}: {e}", out.join("bench.json").display())))?;
-    if args.json {
-        println!("{json}");
-    } else {
-        print_summary(&report, &arms);
-    }
-    Ok(EXIT_OK)
-}
-
-fn print_summary(report: &LoopBenchReport<'_>, arms: &[ArmResult]) {
-    let c = report.config;
-    println!(
-        "eha bench --loop: period {}, {} in slices of {} rotating {} loops, CPU {}, requested SCHED_FIFO {}",
-        Ns(c.period_ns),
-        Ns(c.duration_ns),
-        Ns(c.slice_ns),
-        arms.len(),
-        c.cpu,
-        c.priority
-    );
-    for s in &report.rt_setup {
-        println!("  rt {:<14} {:<9} {}", s.name, s.verdict, s.in_effect);
-    }
-    println!("wake-up latency (max and p99.9 first; missed periods counted, never dropped):");
-    for a in arms {
-        println!("  {:<14} {}", a.name, a.wake_latency.line_us());
-    }
-    println!("executor/bare {}", report.ratio_executor_vs_bare.line());
-    if let Some(r) = &report.ratio_spin_vs_bare {
-        println!("executor-spin/bare {}", r.line());
-    }
-    println!("files: {}", report.out_dir);
 }
 
 /// A duration flag in `min_ns ..= max_ns`; the error names the flag, the value and the range.
@@ -266,7 +550,7 @@ pub(crate) fn parse_dur(flag: &str, text: &str, min_ns: u64, max_ns: u64) -> Res
 
 /// Checks every argument; each error names the flag, the value and the valid range.
 pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
-    let period_ns = parse_dur("--period", &args.period, 10_000, 1_000_000_000)?;
+    let period_ns = resolve_period(args)?;
     let duration_ns = parse_dur(
         "--duration",
         &args.duration,
@@ -490,9 +774,14 @@ fn write_files(out: &Path, run: &LoopBenchRun) -> Result<(), CliError> {
             hist: &s.hist,
         })
         .collect();
-    let cols: Vec<&LatencyHist> = run.arms.iter().map(|a| &a.hist).collect();
+    let cols: Vec<(String, &LatencyHist)> = run
+        .arms
+        .iter()
+        .map(|a| (a.name.to_string(), &a.hist))
+        .collect();
     write_bench_files(
         out,
+        "eha bench --loop: wake-up latency",
         &percentiles,
         run.start_wall,
         "[eha bench --loop: one interval per slice, tagged by loop]",

@@ -2,6 +2,9 @@
 //! iceoryx2 ping-pong of the same payload sizes, interleaved in one run (DESIGN.md section 8: median <= 2 us,
 //! within 1.2x of raw iceoryx2).
 //!
+//! The `ipc` part of `eha bench` ([`run_part`]), measured for `--duration`; it does not depend on the
+//! period.
+//!
 //! Two processes, one per CPU, both at normal priority (SCHED_OTHER, never SCHED_FIFO: they busy-poll):
 //! this one (the "bench", playing the plant) and a peer, the same `eha` binary started with the hidden
 //! subcommand `eha __ipc-peer` (playing the controller). Two arms alternate in slices:
@@ -37,10 +40,9 @@ use rt_core::units::Ns;
 use serde::Serialize;
 
 use super::bench::parse_dur;
-use super::bench::{BenchArgs, Ratios};
+use super::bench::{BenchArgs, Goal, Part, Ratios};
 use super::bench_files::{write_bench_files, LoggedSlice};
 use crate::error::{CliError, CliResult, EXIT_OK};
-use crate::outputs::run_dir::create_run_dir;
 
 /// Histograms resolve latencies up to 10 s; longer ones are clamped and counted.
 const HIST_HIGHEST_NS: u64 = 10_000_000_000;
@@ -129,10 +131,14 @@ pub struct IpcArmResult {
     pub missed: u64,
     /// Round trip / 2, on the bench's clock.
     pub one_way: Summary,
+    /// The round trip itself, on the bench's clock.
+    pub round_trip: Summary,
     /// Peer's answer time minus bench's send time, both CLOCK_MONOTONIC.
     pub forward: Summary,
     #[serde(skip)]
     one_way_hist: LatencyHist,
+    #[serde(skip)]
+    round_trip_hist: LatencyHist,
     #[serde(skip)]
     forward_hist: LatencyHist,
 }
@@ -147,20 +153,6 @@ struct Goals {
     ratio_met: bool,
 }
 
-#[derive(Debug, Serialize)]
-struct IpcBenchReport<'a> {
-    schema_version: u32,
-    bench: &'static str,
-    method: &'static str,
-    config: &'a IpcBenchConfig,
-    machine: serde_json::Value,
-    arms: &'a [IpcArmResult],
-    /// project / raw of the one-way latency, same run, interleaved.
-    ratio_project_vs_raw: Ratios,
-    goals: Goals,
-    out_dir: String,
-}
-
 const METHOD: &str = "one-way = round trip / 2 on the bench process's CLOCK_MONOTONIC (one clock); forward = \
                       peer's CLOCK_MONOTONIC at its answer minus the bench's before sending (same machine)";
 
@@ -169,7 +161,9 @@ struct SliceRecord {
     arm: usize,
     start: Duration,
     length: Duration,
+    /// One-way (round trip / 2).
     hist: LatencyHist,
+    rt_hist: LatencyHist,
 }
 
 struct IpcBenchRun {
@@ -178,15 +172,14 @@ struct IpcBenchRun {
     start_wall: SystemTime,
 }
 
-/// Runs `eha bench --ipc`. Uses `--duration`, `--slice`, `--out` and `--json` of `eha bench`; the bench
-/// runs on the first available CPU and the peer on the last.
-pub fn run(args: &BenchArgs) -> CliResult {
-    let cfg = validate(args)?;
-    let out = create_run_dir(args.out.as_deref(), "bench-ipc")?;
-    let run = run_bench(&cfg)?;
-    write_files(&out, &run)?;
+/// The IPC part of `eha bench`: measures, writes its files into `dir` and describes what it found. Uses
+/// `--duration`, `--slice`; the bench runs on the first available CPU and the peer on the last.
+pub fn run_part(cfg: &IpcBenchConfig, dir: &Path) -> Result<Part, CliError> {
+    let run = run_bench(cfg)?;
+    write_files(dir, &run)?;
     let arms = run.arms;
-    let ratio = ratios(&arms[0].one_way, &arms[1].one_way);
+    let ratio = Ratios::of(&arms[0].one_way, &arms[1].one_way);
+    let ratio_round_trip = Ratios::of(&arms[0].round_trip, &arms[1].round_trip);
     let goals = Goals {
         median_one_way_ns: arms[0].one_way.p50_ns,
         median_goal_ns: GOAL_MEDIAN_NS,
@@ -195,73 +188,57 @@ pub fn run(args: &BenchArgs) -> CliResult {
         ratio_goal: GOAL_RATIO,
         ratio_met: ratio.p50.is_some_and(|r| r <= GOAL_RATIO),
     };
-    let report = IpcBenchReport {
-        schema_version: 1,
-        bench: "ipc",
-        method: METHOD,
-        config: &cfg,
-        machine: serde_json::to_value(super::doctor::machine_description())
-            .unwrap_or(serde_json::Value::Null),
-        arms: &arms,
-        ratio_project_vs_raw: ratio,
-        goals,
-        out_dir: out.display().to_string(),
-    };
-    let json = serde_json::to_string_pretty(&report)
-        .map_err(|e| CliError::infra(format!("bench report: {e}")))?;
-    let path = out.join("bench.json");
-    std::fs::write(&path, &json)
-        .map_err(|e| CliError::infra(format!("{}: {e}", path.display())))?;
-    if args.json {
-        println!("{json}");
-    } else {
-        print_summary(&report);
+    let suite_goals = vec![
+        Goal::at_most(
+            "ipc",
+            "project one-way median, ns",
+            (arms[0].one_way.count > 0).then_some(arms[0].one_way.p50_ns as f64),
+            GOAL_MEDIAN_NS as f64,
+        ),
+        Goal::at_most("ipc", "project / raw one-way at p50", ratio.p50, GOAL_RATIO),
+    ];
+    let mut lines = vec![format!(
+        "ipc: project channels vs raw iceoryx2, {} B ping / {} B pong, busy polling at normal priority, bench \
+         on CPU {}, peer on CPU {}, {} in slices of {} (independent of --period)",
+        cfg.ping_bytes,
+        cfg.pong_bytes,
+        cfg.bench_cpu,
+        cfg.peer_cpu,
+        Ns(cfg.duration_ns),
+        Ns(cfg.slice_ns)
+    )];
+    lines.push("  one-way = round trip / 2 on one clock (unanswered round trips = missed):".into());
+    for a in &arms {
+        lines.push(format!("    {:<8} {}", a.name, a.one_way.line_us()));
     }
-    Ok(EXIT_OK)
-}
-
-fn ratios(num: &Summary, den: &Summary) -> Ratios {
-    let r = |a: u64, b: u64| (b > 0).then(|| a as f64 / b as f64);
-    Ratios {
-        p50: r(num.p50_ns, den.p50_ns),
-        p99: r(num.p99_ns, den.p99_ns),
-        p999: r(num.p999_ns, den.p999_ns),
+    lines.push("  round trip:".into());
+    for a in &arms {
+        lines.push(format!("    {:<8} {}", a.name, a.round_trip.line_us()));
     }
-}
-
-fn print_summary(report: &IpcBenchReport<'_>) {
-    let c = report.config;
-    println!(
-        "eha bench --ipc: project channels vs raw iceoryx2, {} B ping / {} B pong, busy polling at normal \
-         priority, bench on CPU {}, peer on CPU {}, {} in slices of {}",
-        c.ping_bytes,
-        c.pong_bytes,
-        c.bench_cpu,
-        c.peer_cpu,
-        Ns(c.duration_ns),
-        Ns(c.slice_ns)
-    );
-    println!("one-way = round trip / 2, one clock (max and p99.9 first; unanswered round trips = missed):");
-    for a in report.arms {
-        println!("  {:<8} {}", a.name, a.one_way.line_us());
+    lines
+        .push("  forward one-way from CLOCK_MONOTONIC stamps (includes the peer's lookup):".into());
+    for a in &arms {
+        lines.push(format!("    {:<8} {}", a.name, a.forward.line_us()));
     }
-    println!("forward one-way from CLOCK_MONOTONIC stamps (includes the peer's lookup):");
-    for a in report.arms {
-        println!("  {:<8} {}", a.name, a.forward.line_us());
-    }
-    println!("project/raw {}", report.ratio_project_vs_raw.line());
-    let g = &report.goals;
-    let met = |b: bool| if b { "met" } else { "NOT met" };
-    println!(
-        "goals: median {:.2} us <= {:.1} us: {}; ratio p50 {} <= {:.1}: {}",
-        g.median_one_way_ns as f64 / 1000.0,
-        g.median_goal_ns as f64 / 1000.0,
-        met(g.median_met),
-        g.ratio_p50.map_or("n/a".to_string(), |r| format!("{r:.2}")),
-        g.ratio_goal,
-        met(g.ratio_met)
-    );
-    println!("files: {}", report.out_dir);
+    lines.push(format!("  project/raw one-way {}", ratio.line()));
+    lines.push(format!(
+        "  project/raw round trip {}",
+        ratio_round_trip.line()
+    ));
+    let json = serde_json::json!({
+        "method": METHOD,
+        "config": cfg,
+        "arms": arms,
+        "ratio_project_vs_raw": ratio,
+        "ratio_round_trip_project_vs_raw": ratio_round_trip,
+        "goals": goals,
+    });
+    Ok(Part {
+        name: "ipc",
+        json,
+        lines,
+        goals: suite_goals,
+    })
 }
 
 /// Checks the arguments `eha bench --ipc` uses and picks the two CPUs.
@@ -585,6 +562,7 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
     }
     let mut one_way: Vec<LatencyHist> = (0..2).map(|_| LatencyHist::new(HIST_HIGHEST_NS)).collect();
     let mut forward: Vec<LatencyHist> = (0..2).map(|_| LatencyHist::new(HIST_HIGHEST_NS)).collect();
+    let mut round: Vec<LatencyHist> = (0..2).map(|_| LatencyHist::new(HIST_HIGHEST_NS)).collect();
     let mut slice_counts = [0u64; 2];
     let rounds = (cfg.duration_ns / cfg.slice_ns / 2).max(1);
     let mut slices = Vec::with_capacity(2 * rounds as usize);
@@ -596,6 +574,7 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
             // Allocated before the slice: the measuring loop itself allocates nothing of ours.
             let mut slice_hist = LatencyHist::new(HIST_HIGHEST_NS);
             let mut slice_fwd = LatencyHist::new(HIST_HIGHEST_NS);
+            let mut slice_rt = LatencyHist::new(HIST_HIGHEST_NS);
             let t_start = monotonic_now_ns();
             let t_end = t_start + cfg.slice_ns;
             loop {
@@ -609,11 +588,13 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
                     Some((round_trip_ns, forward_ns)) => {
                         slice_hist.record(round_trip_ns / 2);
                         slice_fwd.record(forward_ns);
+                        slice_rt.record(round_trip_ns);
                         misses_in_a_row = 0;
                     }
                     None => {
                         slice_hist.add_missed(1);
                         slice_fwd.add_missed(1);
+                        slice_rt.add_missed(1);
                         misses_in_a_row += 1;
                         if misses_in_a_row >= MAX_CONSECUTIVE_MISSES {
                             return Err(CliError::infra(format!(
@@ -630,20 +611,23 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
             let t_stop = monotonic_now_ns();
             one_way[arm].add(&slice_hist);
             forward[arm].add(&slice_fwd);
+            round[arm].add(&slice_rt);
             slice_counts[arm] += 1;
             slices.push(SliceRecord {
                 arm,
                 start: Duration::from_nanos(t_start - start_mono),
                 length: Duration::from_nanos(t_stop - t_start),
                 hist: slice_hist,
+                rt_hist: slice_rt,
             });
         }
     }
     let arms = one_way
         .into_iter()
         .zip(forward)
+        .zip(round)
         .enumerate()
-        .map(|(i, (ow, fw))| IpcArmResult {
+        .map(|(i, ((ow, fw), rt))| IpcArmResult {
             name: NAMES[i].0,
             description: NAMES[i].1,
             slices: slice_counts[i],
@@ -651,6 +635,8 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
             missed: ow.missed(),
             one_way: ow.summary(),
             forward: fw.summary(),
+            round_trip: rt.summary(),
+            round_trip_hist: rt,
             one_way_hist: ow,
             forward_hist: fw,
         })
@@ -662,30 +648,50 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
     })
 }
 
-/// Writes the percentile files (one-way and forward per arm), the interval log of the one-way slices and
-/// the cyclictest-format histogram of the one-way latencies, as `eha bench --loop` does.
+/// Writes the percentile files (one-way, round trip and forward per arm), the interval log of the slices
+/// (one-way tagged by arm, round trip tagged `<arm>-round-trip`), the cyclictest-format histogram of the
+/// one-way and round-trip latencies and the plots, as the loop part does.
 fn write_files(out: &Path, run: &IpcBenchRun) -> Result<(), CliError> {
     let mut percentiles: Vec<(String, &LatencyHist)> = Vec::new();
     for a in &run.arms {
         percentiles.push((a.name.to_string(), &a.one_way_hist));
+        percentiles.push((format!("{}-round-trip", a.name), &a.round_trip_hist));
         percentiles.push((format!("{}-forward", a.name), &a.forward_hist));
     }
-    let slices: Vec<LoggedSlice<'_>> = run
-        .slices
+    let rt_tags: Vec<String> = run
+        .arms
         .iter()
-        .map(|s| LoggedSlice {
+        .map(|a| format!("{}-round-trip", a.name))
+        .collect();
+    let mut slices: Vec<LoggedSlice<'_>> = Vec::new();
+    for s in &run.slices {
+        slices.push(LoggedSlice {
             tag: run.arms[s.arm].name,
             start: s.start,
             length: s.length,
             hist: &s.hist,
-        })
-        .collect();
-    let cols: Vec<&LatencyHist> = run.arms.iter().map(|a| &a.one_way_hist).collect();
+        });
+        slices.push(LoggedSlice {
+            tag: &rt_tags[s.arm],
+            start: s.start,
+            length: s.length,
+            hist: &s.rt_hist,
+        });
+    }
+    let mut cols: Vec<(String, &LatencyHist)> = Vec::new();
+    for a in &run.arms {
+        cols.push((format!("{} one-way", a.name), &a.one_way_hist));
+    }
+    for a in &run.arms {
+        cols.push((format!("{} round trip", a.name), &a.round_trip_hist));
+    }
     write_bench_files(
         out,
+        "eha bench --ipc: project channels vs raw iceoryx2",
         &percentiles,
         run.start_wall,
-        "[eha bench --ipc: one-way latency (round trip / 2), one interval per slice, tagged by arm]",
+        "[eha bench --ipc: one-way latency (round trip / 2) tagged by arm, round trip tagged <arm>-round-trip, \
+         one interval per slice]",
         &slices,
         &cols,
         CYCLICTEST_MAX_US,
@@ -850,14 +856,14 @@ mod tests {
             a.record(v * 2);
             b.record(v);
         }
-        let r = ratios(&a.summary(), &b.summary());
+        let r = Ratios::of(&a.summary(), &b.summary());
         assert_eq!(r.p50, Some(2.0));
         assert_eq!(r.p99, Some(2.0));
         let empty = LatencyHist::new(HIST_HIGHEST_NS).summary();
-        assert_eq!(ratios(&a.summary(), &empty).p50, None);
+        assert_eq!(Ratios::of(&a.summary(), &empty).p50, None);
         assert_eq!(
-            ratios(&a.summary(), &empty).line(),
-            "ratio p50=n/a p99=n/a p99.9=n/a"
+            Ratios::of(&a.summary(), &empty).line(),
+            "ratio max=n/a p99.9=n/a p99.99=n/a p99=n/a p90=n/a p50=n/a"
         );
     }
 
