@@ -59,7 +59,7 @@ fn stress_ng_load_needs_stress_ng() {
         return;
     }
     let out = run_with_timeout(
-        eha().args(["bench", "--load", "stress-ng", "--duration", "200ms"]),
+        eha().args(["bench", "--load", "stress-ng", "--duration", "1s"]),
         Duration::from_secs(30),
     );
     assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
@@ -136,7 +136,14 @@ fn check_part_files(dir: &Path, counts: &[(&str, u64)], columns: &[u64]) {
     }
     let hist = std::fs::read_to_string(dir.join("histogram.txt")).unwrap();
     let parsed = latency::export::cyclictest::parse_cyclictest_hist(&hist).unwrap();
-    assert_eq!(parsed.total, columns, "{}", dir.display());
+    // cyclictest's Total counts the bins; samples beyond the last bin are the overflows.
+    let samples: Vec<u64> = parsed
+        .total
+        .iter()
+        .zip(&parsed.overflows)
+        .map(|(t, o)| t + o)
+        .collect();
+    assert_eq!(samples, columns, "{}", dir.display());
     for svg in ["percentiles.svg", "histogram.svg"] {
         let text = std::fs::read_to_string(dir.join(svg)).unwrap();
         assert!(text.contains("<svg"), "{svg}");
@@ -171,6 +178,12 @@ fn check_with_histogram_log_processor(hlog: &Path, tag: &str, count: u64) {
     );
     assert_eq!(f.status.code(), Some(0), "{}", f.stderr);
     let hgrm = std::fs::read_to_string(base.path().join("out.hgrm")).unwrap();
+    // It heads its distribution with `#[...]` lines (interval covered, start time).
+    let hgrm: String = hgrm
+        .lines()
+        .skip_while(|l| l.starts_with("#["))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let d = latency::export::percentiles::parse_percentile_distribution(&hgrm)
         .unwrap_or_else(|e| panic!("HistogramLogProcessor's .hgrm: {e}\n{hgrm}"));
     assert_eq!(d.footer.total_count, count, "{tag}");
