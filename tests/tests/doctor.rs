@@ -98,13 +98,62 @@ fn check_report_shape(report: &Value) {
     }
     let release = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap();
     assert_eq!(machine["kernel"], release.trim());
-    assert!(report["recommendations"].is_array());
+    check_recommendations(report);
     // 200 ms of 100 us periods.
     assert_eq!(report["latency"]["cycles"], 2000);
     assert_eq!(report["latency"]["period_ns"], 100_000);
     // Every measured wake-up is in the histogram (missed periods are counted beside them).
     assert_eq!(report["latency"]["summary"]["count"], 2000);
     assert!(report["latency"]["summary"]["missed"].is_u64());
+}
+
+/// The recommended interlock thresholds follow from the measured latency in the same report, by the
+/// formulas the doctor states (no figure asserted, only the arithmetic).
+fn check_recommendations(report: &Value) {
+    let recs = report["recommendations"]
+        .as_array()
+        .expect("recommendations");
+    let summary = &report["latency"]["summary"];
+    if summary["count"].as_u64().unwrap_or(0) == 0 {
+        assert!(recs.is_empty());
+        return;
+    }
+    let max = summary["max_ns"].as_u64().unwrap();
+    let period = report["latency"]["period_ns"].as_u64().unwrap();
+    let get = |name: &str| {
+        recs.iter()
+            .find(|r| r["name"] == name)
+            .unwrap_or_else(|| panic!("no recommendation {name}: {recs:?}"))
+    };
+    let ticks = (max.div_ceil(period) * 2).clamp(2, 10_000);
+    let heartbeat = ((5.0 * max as f64 / 1e6).ceil() as u64).clamp(10, 60_000);
+    for (name, value, default) in [
+        ("watchdog_ticks", ticks, 10),
+        ("stale_sample_ticks", ticks, 10),
+        ("heartbeat_deadline_ms", heartbeat, 100),
+        (
+            "supervisor_deadline_ms",
+            (heartbeat * 5).div_ceil(2).min(60_000),
+            250,
+        ),
+    ] {
+        let r = get(name);
+        assert_eq!(r["value_num"], value, "{r}");
+        assert_eq!(r["value"], value.to_string(), "{r}");
+        assert_eq!(r["default"], default, "{r}");
+        assert!(r["formula"].as_str().is_some_and(|f| !f.is_empty()), "{r}");
+        assert!(
+            r["measured"]
+                .as_str()
+                .unwrap()
+                .contains("max wake-up latency"),
+            "{r}"
+        );
+        assert!(
+            r["reason"].as_str().unwrap().contains("under-samples"),
+            "{r}"
+        );
+    }
 }
 
 /// Whether this process may use SCHED_FIFO, tried independently of the doctor (priority 1, in a thread
