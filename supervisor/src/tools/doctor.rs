@@ -25,6 +25,7 @@
 //!   ms is 10 missed heartbeats; five times the worst stall is the defaults' margin (100 ms = 5 x 20 ms).
 //! - `supervisor_deadline_ms` = ceil(2.5 * heartbeat_deadline_ms): the defaults' ratio (250 / 100): the
 //!   processes, the last line, must not trip before the supervisor's own deadline would have.
+//!
 //! A short measurement under-samples rare stalls (host stalls of 10-20 ms come minutes apart on a shared
 //! VM): recommendations below the defaults are stated as such, and should be confirmed by a long `eha bench`
 //! or soak before a scenario lowers them.
@@ -267,8 +268,8 @@ pub fn recommendations(latency: Option<&LatencyRun>) -> Vec<Recommendation> {
         run.summary.missed
     );
     let sampling = format!(
-        "{} of measurement under-samples rare host stalls (10-20 ms on a shared VM, minutes apart)",
-        Ns(run.elapsed_ns)
+        "{:.1} s of measurement under-samples rare host stalls (10-20 ms on a shared VM, minutes apart)",
+        run.elapsed_ns as f64 / 1e9
     );
     let compare = |value: u64, default: u64| {
         if value < default {
@@ -300,7 +301,7 @@ pub fn recommendations(latency: Option<&LatencyRun>) -> Vec<Recommendation> {
             measured: measured.clone(),
             formula: tick_formula.clone(),
             reason: format!(
-                "a wake-up as late as the worst measured makes {late_in_a_row} commands late in a row; twice                  that keeps the plant's watchdog off the host's own lateness; {}",
+                "a wake-up as late as the worst measured makes {late_in_a_row} commands late in a row; twice that keeps the plant's watchdog off the host's own lateness; {}",
                 compare(ticks, defaults.watchdog_ticks.into())
             ),
         },
@@ -324,7 +325,7 @@ pub fn recommendations(latency: Option<&LatencyRun>) -> Vec<Recommendation> {
             measured: measured.clone(),
             formula: format!("max(10, ceil(5 * {max_ms:.3} ms)), at most 60000"),
             reason: format!(
-                "statuses come at 1 kHz (10 ms = 10 missed heartbeats); five times the worst stall, the                  defaults' margin; the supervisor runs at normal priority, whose latency this SCHED_FIFO loop                  does not measure; {}",
+                "statuses come at 1 kHz (10 ms = 10 missed heartbeats); five times the worst stall, the defaults' margin; the supervisor runs at normal priority, whose latency this SCHED_FIFO loop does not measure; {}",
                 compare(heartbeat, defaults.heartbeat_deadline_ms.into())
             ),
         },
@@ -336,7 +337,7 @@ pub fn recommendations(latency: Option<&LatencyRun>) -> Vec<Recommendation> {
             measured,
             formula: format!("ceil(2.5 * heartbeat_deadline_ms {heartbeat})"),
             reason: format!(
-                "the defaults' ratio 250/100: the processes, the last line, go safe after the supervisor's own                  deadline would have tripped; {}",
+                "the defaults' ratio 250/100: the processes, the last line, go safe after the supervisor's own deadline would have tripped; {}",
                 compare(supervisor, defaults.supervisor_deadline_ms.into())
             ),
         },
