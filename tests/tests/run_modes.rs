@@ -289,7 +289,7 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
 }
 
 #[test]
-fn a_hung_controller_stops_the_run_and_is_named() {
+fn a_hung_controller_trips_the_watchdog_and_the_heartbeat_deadline() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-hung").unwrap();
     let dir = base.path().join("run");
     let mut g = ChildGuard::spawn(
@@ -325,12 +325,19 @@ fn a_hung_controller_stops_the_run_and_is_named() {
         .iter()
         .filter_map(|f| f.as_str())
         .collect();
+    // Not declared by the scenario: the interlock's trips fail the run, with their cause.
     assert!(
-        failures
-            .iter()
-            .any(|f| f.contains("control process's heartbeat stopped")),
+        failures.iter().any(|f| f.contains("interlock tripped")),
         "{failures:?}"
     );
+    let events = r["interlock"]["events"].as_array().unwrap();
+    let has = |layer: &str, reason: &str| {
+        events
+            .iter()
+            .any(|e| e["layer"] == layer && e["reason"] == reason)
+    };
+    assert!(has("supervisor", "heartbeat-missed"), "{events:?}");
+    assert!(has("plant", "plant-watchdog"), "{events:?}");
     for who in ["plant", "control"] {
         let pid = pids[who].as_i64().unwrap();
         let t0 = Instant::now();

@@ -241,8 +241,8 @@ impl CommandWatchdog {
     }
 
     /// Tick `k`: `received_any` = a command from the controller has been received (arms the watchdog);
-    /// `late` = u_{k-1} was missing. Returns (fault_tick, trip_tick) at the tick it trips, once until
-    /// [`CommandWatchdog::rearm`].
+    /// `late` = u_{k-1} was missing. Returns (fault_tick, trip_tick) at the N-th tick of each run of late
+    /// ticks (the latch that holds the safe state is the caller's).
     #[inline]
     pub fn observe(&mut self, k: u64, received_any: bool, late: bool) -> Option<(u64, u64)> {
         if !self.armed {
@@ -259,7 +259,9 @@ impl CommandWatchdog {
             self.first_late = k;
         }
         self.run = self.run.saturating_add(1);
-        if self.run >= self.n && !self.tripped {
+        // Once per run of late ticks, at its N-th: a plant already in the safe state (by another cause, or
+        // an earlier run) still records that its controller fell silent.
+        if self.run == self.n {
             self.tripped = true;
             return Some((self.first_late, k));
         }
@@ -471,8 +473,13 @@ mod tests {
             let r = w.observe(k, true, true);
             assert_eq!(r.is_some(), k == 1009);
         }
-        // Latched: no second trip without a re-arm.
+        // The same run of late ticks trips once; a new run trips again (each silence is recorded).
         assert_eq!(w.observe(1010, true, true), None);
+        assert_eq!(w.observe(1011, true, false), None);
+        let again: Vec<_> = (1012..1022u64)
+            .filter_map(|k| w.observe(k, true, true))
+            .collect();
+        assert_eq!(again, vec![(1012, 1021)]);
         w.rearm();
         assert!(!w.armed());
         for k in 1011..1030u64 {

@@ -124,6 +124,8 @@ pub struct Guard {
     prev_look_ns: u64,
     /// The plant's status tick at each look that saw its stall counter move (host stalls).
     pub stall_ticks: Vec<u64>,
+    /// (child, reason) detections recorded and not yet re-armed.
+    recorded: Vec<(usize, u32)>,
 }
 
 impl Guard {
@@ -180,6 +182,7 @@ impl Guard {
             word: InterlockV1::default(),
             prev_look_ns: 0,
             stall_ticks: Vec::new(),
+            recorded: Vec::new(),
         }
     }
 
@@ -283,6 +286,8 @@ impl Guard {
                 if s.heartbeat != self.heartbeat[c] {
                     self.heartbeat[c] = s.heartbeat;
                     self.seen_ns[c] = now_ns;
+                    let hb = (c, InterlockReason::HeartbeatMissed.as_u32());
+                    self.recorded.retain(|&r| r != hb);
                 }
                 let k = s.tick;
                 v.overruns = self.monitors[c]
@@ -291,13 +296,19 @@ impl Guard {
                 if s.safe_reason != 0 && s.trip_tick != self.reported_trip[c] {
                     self.reported_trip[c] = s.trip_tick;
                     v.reported = Some((s.fault_tick, s.trip_tick));
+                    let pf = (c, InterlockReason::ProcessFault.as_u32());
+                    self.recorded.retain(|&r| r != pf);
                 }
             }
             v.heartbeat_late = now_ns.saturating_sub(self.seen_ns[c]) > deadline;
-            if self.latch.latched() {
+            let Some(reason) = decide(&v) else { continue };
+            // Every detection is recorded once per cause (a death once, a silence once until the heartbeat
+            // moves again, a reported latch once per trip tick); only the first latches the interlock.
+            let key = (c, reason.as_u32());
+            if self.recorded.contains(&key) {
                 continue;
             }
-            let Some(reason) = decide(&v) else { continue };
+            self.recorded.push(key);
             let tick = self.tick_at(now_ns, &plant);
             let fault_tick = match reason {
                 InterlockReason::ProcessFault => v.reported.map_or(tick, |r| r.0),
@@ -316,8 +327,10 @@ impl Guard {
                 fault_tick: fault_tick.min(tick),
                 trip_tick: tick,
             };
-            self.latch.trip(trip);
-            self.latched_at_ns = now_ns;
+            let first = self.latch.trip(trip);
+            if first {
+                self.latched_at_ns = now_ns;
+            }
             let late = |i: usize| status[i].map(|s| s.wake_latency_ns_last);
             self.trips.push(SupervisorTrip {
                 trip,
@@ -334,6 +347,9 @@ impl Guard {
                     < 2 * u64::from(self.policy.watchdog_ticks) * self.period_ns + 2_000_000
                     && self.last_stalls > 0,
             });
+            if !first {
+                continue;
+            }
             let w = &mut self.word;
             w.latched = 1;
             w.reason = reason.as_u32();
@@ -366,6 +382,7 @@ impl Guard {
 
     fn clear(&mut self) {
         self.latch.reset();
+        self.recorded.clear();
         let w = &mut self.word;
         w.latched = 0;
         w.reason = 0;

@@ -191,8 +191,9 @@ impl InProcess {
                 break;
             }
             if e.trip_tick == k {
+                // The plant applies the supervisor's latch; the controller follows from the plant's safe
+                // flag, as in lockstep (where the controller ignores the wall-clock supervisor).
                 self.plant.apply_supervisor_interlock();
-                self.ctrl.set_interlock(k, true);
             }
             self.next_supervisor += 1;
         }
