@@ -97,6 +97,7 @@ pub fn run(args: &TopArgs) -> CliResult {
 /// `--once N`: wait (bounded) for N samples, print one frame.
 fn once(feed: &mut Feed, view: &mut View, n: u64) -> CliResult {
     let t0 = Instant::now();
+    let mut last_frame = t0;
     while view.samples < n {
         feed.poll(view)?;
         if view.ended {
@@ -113,7 +114,11 @@ fn once(feed: &mut Feed, view: &mut View, n: u64) -> CliResult {
                 ONCE_TIMEOUT.as_secs()
             )));
         }
-        view.frame_tick();
+        // Sparkline points at the live view's rate, whatever the polling rate.
+        if last_frame.elapsed() >= REFRESH {
+            view.frame_tick();
+            last_frame = Instant::now();
+        }
         std::thread::sleep(Duration::from_millis(10));
     }
     view.frame_tick();
