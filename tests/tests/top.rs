@@ -185,7 +185,7 @@ fn top_attaches_renders_updates_and_quits_with_q() {
             "execution time",
             "late commands",
             "misses",
-            "running",
+            "state",
         ] {
             assert!(
                 second.contains(label),
