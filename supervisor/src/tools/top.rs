@@ -157,7 +157,14 @@ fn live(feed: &mut Feed, view: &mut View, exit_on_end: bool) -> CliResult {
                 if left.is_zero() {
                     break;
                 }
-                if event::poll(left.min(Duration::from_millis(50)))? {
+                // Wait for input ourselves: crossterm's reader spins without end on a terminal that went
+                // away (its tmux pane or ssh session closed), which must end the view instead.
+                match wait_input(left.min(Duration::from_millis(50))) {
+                    Input::HungUp => return Ok(EXIT_OK),
+                    Input::Nothing => continue,
+                    Input::Ready => {}
+                }
+                while event::poll(Duration::ZERO)? {
                     if let Event::Key(k) = event::read()? {
                         let ctrl_c = k.code == KeyCode::Char('c')
                             && k.modifiers.contains(KeyModifiers::CONTROL);
@@ -173,6 +180,37 @@ fn live(feed: &mut Feed, view: &mut View, exit_on_end: bool) -> CliResult {
     })();
     ratatui::restore();
     result
+}
+
+enum Input {
+    Ready,
+    Nothing,
+    HungUp,
+}
+
+/// Waits up to `timeout` for the terminal (standard input) to have input, or to hang up.
+fn wait_input(timeout: Duration) -> Input {
+    let mut fd = libc::pollfd {
+        fd: 0,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd.
+    let n = unsafe { libc::poll(&mut fd, 1, timeout.as_millis() as libc::c_int) };
+    if n < 0 {
+        return if std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted {
+            Input::Nothing
+        } else {
+            Input::HungUp
+        };
+    }
+    if fd.revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0 {
+        Input::HungUp
+    } else if fd.revents & libc::POLLIN != 0 {
+        Input::Ready
+    } else {
+        Input::Nothing
+    }
 }
 
 /// Which run: RUN_DIR's pids.json, --run-id, or the single run whose telemetry service exists.
