@@ -6,7 +6,7 @@ mod ipc_common;
 use ipc_common::{bytes, patterned, receive_within_10s, run_id, TEN_S_NS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::payloads::{
-    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV1,
+    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2,
 };
 use rt_core::ipc::{Role, RunNode};
 
@@ -65,7 +65,7 @@ fn every_payload_type_arrives_intact() {
     round_trip::<StatusV2>(&run, Channel::StatusPlant);
     round_trip::<StatusV2>(&run, Channel::StatusControl);
     round_trip::<InterlockV1>(&run, Channel::Interlock);
-    round_trip::<TelemetryV1>(&run, Channel::Telemetry);
+    round_trip::<TelemetryV2>(&run, Channel::Telemetry);
 }
 
 #[test]

@@ -28,8 +28,9 @@ enum Command {
     /// Check this machine for real-time work: kernel, scheduling rights, memory locking, clocks, and a
     /// measured 2-second wake-up latency of a bare 10 kHz loop.
     Doctor(tools::doctor::DoctorArgs),
-    /// Latency benchmarks: `--loop` compares the executor's loop with a bare clock_nanosleep loop; `--ipc`
-    /// the project's channels with a raw iceoryx2 ping-pong.
+    /// Latency benchmark suite: `--loop` the executor's loop against a bare clock_nanosleep loop, `--ipc` the
+    /// project's channels against raw iceoryx2, `--e2e` sensor -> applied command in the running two-process
+    /// system; all three without a part flag, at --period/--rate, under --load.
     Bench(tools::bench::BenchArgs),
     /// Run a scenario with the two real-time processes (eha-plant, eha-control) under this supervisor, in
     /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for

@@ -12,7 +12,7 @@
 
 use std::fmt;
 
-use super::payloads::{CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV1};
+use super::payloads::{CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2};
 
 /// First component of every service name of the project.
 pub const SERVICE_ROOT: &str = "eha";
@@ -135,7 +135,7 @@ pub enum Channel {
     StatusControl,
     /// `interlock`: supervisor -> all, [`InterlockV1`], on event then 1 kHz.
     Interlock,
-    /// `telemetry`: supervisor -> any subscriber, [`TelemetryV1`], 1 kHz.
+    /// `telemetry`: supervisor -> any subscriber, [`TelemetryV2`], 1 kHz.
     Telemetry,
 }
 
@@ -168,7 +168,7 @@ impl Channel {
             Channel::Commands => CommandsV1::TYPE_NAME,
             Channel::StatusPlant | Channel::StatusControl => StatusV2::TYPE_NAME,
             Channel::Interlock => InterlockV1::TYPE_NAME,
-            Channel::Telemetry => TelemetryV1::TYPE_NAME,
+            Channel::Telemetry => TelemetryV2::TYPE_NAME,
         }
     }
 
@@ -396,6 +396,6 @@ mod tests {
             assert!(c.spec().max_subscribers <= 2, "{c}");
         }
         assert_eq!(Channel::StatusPlant.type_name(), "eha::StatusV2");
-        assert_eq!(Channel::Telemetry.type_name(), "eha::TelemetryV1");
+        assert_eq!(Channel::Telemetry.type_name(), "eha::TelemetryV2");
     }
 }

@@ -9,7 +9,7 @@ use super::error::IpcError;
 use super::node::RunNode;
 use crate::contract::channels::{Channel, RunId};
 use crate::contract::payloads::{
-    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV1,
+    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2,
 };
 
 /// An opened publish-subscribe service carrying `T`.
@@ -64,7 +64,7 @@ pub struct RunServices {
     pub status_plant: Service<StatusV2>,
     pub status_control: Service<StatusV2>,
     pub interlock: Service<InterlockV1>,
-    pub telemetry: Service<TelemetryV1>,
+    pub telemetry: Service<TelemetryV2>,
 }
 
 impl std::fmt::Debug for RunServices {

@@ -12,9 +12,6 @@
 //! [`Relay::publish`]) works in memory allocated by [`Relay::new`]: no allocation, no I/O. Percentiles are
 //! recomputed every [`RECOMPUTE_NS`] (a monitor refreshes at about 10 Hz), not at every publication.
 
-// Until `eha run` (running/run_cmd.rs) feeds and publishes it: remove this line then.
-#![allow(dead_code)]
-
 use latency::hist::LatencyHist;
 use rt_core::contract::payloads::{
     InterlockV1, LoopFigures, ProcessRole, StatusV2, TelemetryV2, TELEMETRY_MAX_SIGNALS,

@@ -15,7 +15,8 @@ use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    InterlockV1, ProcessState, StatusV2, SupervisorCommand, TelemetryV1,
+    InterlockV1, ProcessRole, ProcessState, StatusV2, SupervisorCommand, TelemetryV2,
+    TELEMETRY_MAX_SIGNALS,
 };
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
 use rt_core::contract::scenario::Scenario;
@@ -26,6 +27,7 @@ use rt_core::units::parse_duration_ns;
 
 use super::guard::{Guard, CONTROL, PLANT};
 use super::merge::Merger;
+use super::relay::Relay;
 use super::schedule::Schedule;
 use crate::error::{CliError, CliResult};
 use crate::outputs::report::Counters;
@@ -356,15 +358,12 @@ pub fn run(args: &RunArgs) -> CliResult {
     // The relay for monitors (DESIGN.md section 3): whatever comes and goes attaches here, never to the
     // real-time processes' publishers.
     let mut telemetry = node
-        .publisher::<TelemetryV1>(Channel::Telemetry)
+        .publisher::<TelemetryV2>(Channel::Telemetry)
         .map_err(|e| CliError::infra(e.to_string()))?;
-    let mut telemetry_msg = TelemetryV1 {
-        names_version: TELEMETRY_NAMES_VERSION,
-        ..TelemetryV1::default()
-    };
+    let mut relay = Relay::new(TELEMETRY_NAMES_VERSION, timing.period_ns, timing.ticks);
     let names: Vec<String> = trace_schema()?
         .names()
-        .take(telemetry_msg.values.len())
+        .take(TELEMETRY_MAX_SIGNALS)
         .map(str::to_string)
         .collect();
     write(
@@ -465,8 +464,8 @@ pub fn run(args: &RunArgs) -> CliResult {
                 }
             }
             if (row[1] as u64).is_multiple_of(relay_every) {
-                relay(&mut telemetry_msg, row);
-                let _ = telemetry.send(&telemetry_msg);
+                relay.on_row(row);
+                let _ = relay.publish(&mut telemetry);
             }
         });
         let now = Instant::now();
@@ -482,6 +481,7 @@ pub fn run(args: &RunArgs) -> CliResult {
                 }
                 w.finished = st.state == ProcessState::Exited.as_u32()
                     || st.state == ProcessState::Fault.as_u32();
+                relay.on_status([ProcessRole::Plant, ProcessRole::Control][i], &st);
                 latest[i] = Some(st);
             }
         }
@@ -556,6 +556,7 @@ pub fn run(args: &RunArgs) -> CliResult {
         word.trip_tick = g.trip_tick;
         word.reset_seq = g.reset_seq;
         publish(&mut word, &mut interlock);
+        relay.on_interlock(&word);
         // Sleep a loop period, or exactly until a fault's delivery time when that comes sooner.
         let next = MonotonicClock.now_ns() + SUPERVISOR_PERIOD.as_nanos() as u64;
         let due = if realtime {
@@ -677,16 +678,6 @@ pub fn run(args: &RunArgs) -> CliResult {
         );
     }
     finish(&dir, &report, args.json)
-}
-
-/// One telemetry sample from a merged trace row: the tick and the first signals in trace column order
-/// (`eha-plant`'s then `eha-control`'s columns, as `trace.csv` names them).
-fn relay(msg: &mut TelemetryV1, row: &[f64]) {
-    msg.tick = row[1] as u64;
-    msg.publish_ns = MonotonicClock.now_ns();
-    let n = row.len().min(msg.values.len());
-    msg.values[..n].copy_from_slice(&row[..n]);
-    msg.count = n as u32;
 }
 
 fn loop_histograms(dir: &Path, who: &str) -> serde_json::Value {
