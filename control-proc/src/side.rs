@@ -148,6 +148,9 @@ pub struct ControlSide {
     external: bool,
     /// Consecutive skipped ticks and the first of them.
     skip_run: u32,
+    /// The stale-sample count arms at the first sample answered (as the plant's watchdog arms at the first
+    /// command): the ticks before it are start-up, not staleness.
+    answered_any: bool,
     first_skip: u64,
     /// The loops are re-trimmed at the next tick that is neither in standby nor latched.
     retrim_pending: bool,
@@ -185,6 +188,7 @@ impl ControlSide {
             stale_ticks: cfg.monitors.stale_ticks,
             external: false,
             skip_run: 0,
+            answered_any: false,
             first_skip: 0,
             retrim_pending: false,
             trip: None,
@@ -267,6 +271,9 @@ impl ControlSide {
     #[inline]
     pub fn skip(&mut self, k: u64) -> bool {
         self.apply_scenario_resets(k);
+        if !self.answered_any {
+            return false;
+        }
         if self.skip_run == 0 {
             self.first_skip = k;
         }
@@ -308,6 +315,7 @@ impl ControlSide {
     pub fn step(&mut self, k: u64, input: &SensorInput) -> CommandOutput {
         self.apply_scenario_resets(k);
         self.skip_run = 0;
+        self.answered_any = true;
         let mut s = *input;
         s.setpoint_elevator_rad = if self.plan.setpoint_lost(k) {
             f64::NAN

@@ -345,6 +345,15 @@ fn publish(ports: &mut Ports, msg: &CommandsV1) -> Result<(), String> {
     Ok(())
 }
 
+/// Counts ticks `*next..until` as skipped, in order.
+#[inline]
+fn skips_upto(side: &mut ControlSide, next: &mut u64, until: u64) {
+    while *next < until {
+        side.skip(*next);
+        *next += 1;
+    }
+}
+
 /// The safe command tagged `k` (drive off, mode valve to damping).
 fn send_safe(side: &ControlSide, ports: &mut Ports, k: u64) -> Result<(), String> {
     let u = side.safe_command(k);
@@ -485,6 +494,8 @@ fn run_realtime(
     let mut next_look = 0u64;
     let mut next_status = 0u64;
     let mut end = End::Finished;
+    // The first tick neither answered nor counted as skipped.
+    let mut next_unanswered = 0u64;
     'ticks: while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
@@ -522,14 +533,15 @@ fn run_realtime(
             }
             skipped_before = true;
             if t1.saturating_sub(t0) > OWN_STALL_PERIODS * period {
-                // The controller itself was stalled in that wait: not the sample's staleness.
+                // The controller itself was stalled in that wait (its supervisor deadline restarts).
                 late_until = t1;
-            } else if side.skip(j) {
-                // The stale-sample monitor latched: tell the plant, if it still listens.
-                send_safe(side, ports, j)?;
             }
             waited_ns += t1.saturating_sub(t0);
             j += 1;
+            // Every tick not answered is a skip, counted in tick order, so the stale-sample monitor sees
+            // exactly what the records show (replay counts the same ticks). A latched StaleSample makes the
+            // next answers safe commands; nothing is sent for a skipped tick.
+            skips_upto(side, &mut next_unanswered, j);
             if j >= cfg.ticks || waited_ns >= cfg.lockstep_timeout_ns {
                 break;
             }
@@ -551,6 +563,8 @@ fn run_realtime(
             if y.tick > k {
                 skipped_before = true;
             }
+            skips_upto(side, &mut next_unanswered, y.tick);
+            next_unanswered = y.tick + 1;
             exec.skip_to(y.tick + 1);
             // How old the sample is when used.
             age.record(MonotonicClock.now_ns().saturating_sub(y.publish_ns));

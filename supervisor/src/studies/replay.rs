@@ -135,9 +135,17 @@ pub fn run(args: &ReplayArgs) -> CliResult {
             commands[k as usize] = Some(command_from_payload(&commands_payload(&u, 0, 0)));
             ctrl.record(k, &input, &u, &mut row[CONTROL_OFFSET..ROW_LEN]);
         }
-        let applied = schedule
-            .applied_at(k, &mut cursor)
-            .and_then(|a| commands.get(a as usize).copied().flatten());
+        // A command of a tick the controller did not answer is its safe command (sent when it stopped or
+        // lost the supervisor).
+        let applied = schedule.applied_at(k, &mut cursor).map(|a| {
+            commands
+                .get(a as usize)
+                .copied()
+                .flatten()
+                .unwrap_or_else(|| {
+                    command_from_payload(&commands_payload(&ctrl.safe_command(a), 0, 0))
+                })
+        });
         plant.step(k, applied.as_ref(), &mut row[PLANT_OFFSET..CONTROL_OFFSET]);
         hasher.update_row(&row);
         if first_diff.is_none() {
