@@ -112,6 +112,7 @@ pub const CONTROL_COLUMNS: &[&str] = &[
     "drive_enable",
     "mode_valve_cmd",
     "interlock_seen",
+    "supervisor_latch",
     "reset_applied",
     "controller_fault",
 ];
@@ -396,6 +397,7 @@ impl ControlSide {
             f64::from(u8::from(u.drive_enable)),
             f64::from(u8::from(u.mode_valve_active)),
             f64::from(u8::from(self.standby_at == Some(k))),
+            f64::from(u8::from(self.external)),
             f64::from(u8::from(self.reset_at == Some(k))),
             f64::from(u.fault as u16),
         ];
@@ -512,8 +514,8 @@ mod tests {
         assert_eq!(CONTROL_COLUMNS.last(), Some(&"controller_fault"));
         let n = CONTROL_COLUMNS.len();
         assert_eq!(
-            &CONTROL_COLUMNS[n - 3..n - 1],
-            &["interlock_seen", "reset_applied"]
+            &CONTROL_COLUMNS[n - 4..n - 1],
+            &["interlock_seen", "supervisor_latch", "reset_applied"]
         );
     }
 

@@ -6,12 +6,27 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::contract::run_config::RunConfig;
 
 static STOP: AtomicBool = AtomicBool::new(false);
+static PARENT_DIED: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_signal(_sig: libc::c_int) {
+/// The death signal asked for: its own signal, so a dead supervisor is told apart from a stop request
+/// (comparing getppid is not enough: a dying multi-threaded parent first hands its children to one of its
+/// own threads, so getppid can still name it when the signal comes).
+pub const DEATH_SIGNAL: libc::c_int = libc::SIGUSR2;
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    if sig == DEATH_SIGNAL {
+        PARENT_DIED.store(true, Ordering::Relaxed);
+    }
     STOP.store(true, Ordering::Relaxed);
 }
 
-/// Installs the SIGTERM/SIGINT handler and asks for SIGTERM when the parent (the supervisor) dies
+/// True once the death signal came (the supervisor died).
+#[inline]
+pub fn parent_died() -> bool {
+    PARENT_DIED.load(Ordering::Relaxed)
+}
+
+/// Installs the SIGTERM/SIGINT handler and asks for [`DEATH_SIGNAL`] when the parent (the supervisor) dies
 /// (PR_SET_PDEATHSIG): a dead supervisor makes the process go safe and exit. Returns false if the parent was
 /// already gone (the death signal would never come).
 pub fn install_stop_signals() -> bool {
@@ -19,7 +34,8 @@ pub fn install_stop_signals() -> bool {
     unsafe {
         libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
         libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+        libc::signal(DEATH_SIGNAL, on_signal as *const () as libc::sighandler_t);
+        libc::prctl(libc::PR_SET_PDEATHSIG, DEATH_SIGNAL);
         libc::getppid() != 1
     }
 }

@@ -392,7 +392,7 @@ fn look_at_supervisor(
 ) -> Look {
     if process::stop_requested() {
         // The death signal comes with a new parent; any other SIGTERM/SIGINT is a stop.
-        return if process::parent_pid() != parent {
+        return if (process::parent_died() || process::parent_pid() != parent) {
             Look::Lost
         } else {
             Look::Stop

@@ -309,7 +309,7 @@ fn run_realtime(
             ));
         }
         if process::stop_requested() {
-            if process::parent_pid() != parent {
+            if (process::parent_died() || process::parent_pid() != parent) {
                 // The death signal: the supervisor died. Go safe at this tick, record it, then exit.
                 side.supervisor_lost();
                 leaving = Some(k);

@@ -89,7 +89,7 @@ impl Schedule {
         if let Some(c) = d.column("plant_reset") {
             self.plant_resets = pulses(ticks, c, &scenario_resets);
         }
-        if let Some(c) = d.column("interlock_seen") {
+        if let Some(c) = d.column("supervisor_latch") {
             self.control_interlock = rising(ticks, c, None);
         }
         if let Some(c) = d.column("reset_applied") {

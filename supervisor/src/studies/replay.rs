@@ -120,9 +120,9 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         if at(&schedule.control_resets, k) {
             ctrl.reset(k);
         }
-        // `control_interlock` is not injected: the controller's `interlock_seen` column also rises on the
-        // plant's safe flag (its standby), which the replay reproduces by itself; telling the two apart
-        // needs a column of its own (left to do).
+        if at(&schedule.control_interlock, k) {
+            ctrl.set_interlock(k, true);
+        }
         let y = sensors_payload(&plant.sample(), k, 0, 0, &plant);
         row[0] = tick_time_s(k, cfg.period_ns);
         row[1] = k as f64;
