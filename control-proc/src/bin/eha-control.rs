@@ -109,6 +109,7 @@ fn run() -> Result<(), String> {
         },
         word: None,
         delayed: Box::new([None; DELAY_QUEUE]),
+        silent_reported: false,
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -151,6 +152,8 @@ struct Ports {
     /// Commands held back by a `sample_delay`: (tick of the controller's processing at which each is
     /// sent, the command). Preallocated; the loop never allocates.
     delayed: Box<[Option<(u64, CommandsV1)>; DELAY_QUEUE]>,
+    /// The plant's silence was reported as a stale sample (held in the status; cleared by a reset).
+    silent_reported: bool,
 }
 
 impl Ports {
@@ -233,7 +236,9 @@ impl Ports {
                 s.trip_tick = trip_tick;
                 s.safe_reason = InterlockReason::ControllerFault.as_u32();
             }
-            None if s.safe_reason != InterlockReason::SupervisorLost.as_u32() => {
+            None if s.safe_reason != InterlockReason::SupervisorLost.as_u32()
+                && !self.silent_reported =>
+            {
                 s.fault_code = 0;
                 s.fault_tick = 0;
                 s.trip_tick = 0;
@@ -241,6 +246,20 @@ impl Ports {
             }
             None => {}
         }
+    }
+
+    /// The plant has been silent for the stale-sample threshold of the controller's own time: reported at
+    /// once (status: stale sample, latched in the status until a reset), so the supervisor latches. The
+    /// controller's own state is left as the records will show it (no command is sent for ticks it did not
+    /// answer), so replay stays exact.
+    fn report_silent_plant(&mut self, fault_tick: u64, trip_tick: u64) -> Result<(), String> {
+        let s = &mut self.status_msg;
+        s.fault_code = u32::from(FaultCode::StaleSample.code());
+        s.fault_tick = fault_tick;
+        s.trip_tick = trip_tick;
+        s.safe_reason = InterlockReason::ControllerFault.as_u32();
+        self.silent_reported = true;
+        self.publish_status(ProcessState::Safe, trip_tick)
     }
 
     /// The state to report: Safe while the controller's own latch holds.
@@ -392,7 +411,7 @@ fn look_at_supervisor(
 ) -> Look {
     if process::stop_requested() {
         // The death signal comes with a new parent; any other SIGTERM/SIGINT is a stop.
-        return if (process::parent_died() || process::parent_pid() != parent) {
+        return if process::parent_died() || process::parent_pid() != parent {
             Look::Lost
         } else {
             Look::Stop
@@ -406,6 +425,7 @@ fn look_at_supervisor(
     if ev.reset {
         side.reset(k);
         side.set_interlock(k, false);
+        ports.silent_reported = false;
         ports.status_msg.reset_seq_seen = watch.reset_seq() as u32;
     }
     if ev.latched {
@@ -520,40 +540,49 @@ fn run_realtime(
         }
         let mut skipped_before = tick.skipped_before > 0;
         let mut sample = newest_from(ports, k, None)?;
-        // Wait for y_j (or a newer one) a period at a time; each period without one skips tick j.
-        let mut j = k;
+        // y_k late: wait for it at most one period (DESIGN.md section 2); then k is skipped and the next
+        // sample, y_{k+1} or newer, is waited for a period at a time. The plant's ticks do not advance with
+        // the wall clock (a stalled plant re-anchors and resumes with the next tick), so no tick is given
+        // up here: skips are the ticks the answer jumps over (counted below, as the records show them).
+        // A plant silent for `stale_sample_ticks` periods of the controller's own time (its own stalls
+        // discounted) is reported as a stale sample at once: status, so the supervisor latches.
+        let mut want = k;
+        let mut silent_periods = 0u32;
         let mut waited_ns = 0u64;
         while sample.is_none() {
-            let policy = if j == k { &late_wait } else { &missing_wait };
+            let policy = if want == k { &late_wait } else { &missing_wait };
             let t0 = MonotonicClock.now_ns();
-            sample = newest_from(ports, j, Some(policy))?;
+            sample = newest_from(ports, want, Some(policy))?;
             let t1 = MonotonicClock.now_ns();
             if sample.is_some() {
                 break;
             }
             skipped_before = true;
+            want = k + 1;
             if t1.saturating_sub(t0) > OWN_STALL_PERIODS * period {
-                // The controller itself was stalled in that wait (its supervisor deadline restarts).
+                // The controller itself was stalled in that wait: that time is not the plant's silence.
                 late_until = t1;
+            } else {
+                silent_periods += 1;
             }
             waited_ns += t1.saturating_sub(t0);
-            j += 1;
-            // Every tick not answered is a skip, counted in tick order, so the stale-sample monitor sees
-            // exactly what the records show (replay counts the same ticks). A latched StaleSample makes the
-            // next answers safe commands; nothing is sent for a skipped tick.
-            skips_upto(side, &mut next_unanswered, j);
-            if j >= cfg.ticks || waited_ns >= cfg.lockstep_timeout_ns {
+            if silent_periods == side.policy().stale_sample_ticks
+                && ports.status_msg.safe_reason == 0
+            {
+                ports.report_silent_plant(next_unanswered, k + u64::from(silent_periods))?;
+            }
+            if k + 1 >= cfg.ticks || waited_ns >= cfg.lockstep_timeout_ns {
                 break;
             }
-            if (j - k) % STATUS_EVERY_TICKS == 0 {
-                match look_at_supervisor(side, ports, &mut watch, parent, j, late_until) {
+            if silent_periods % STATUS_EVERY_TICKS as u32 == 0 {
+                match look_at_supervisor(side, ports, &mut watch, parent, k, late_until) {
                     Look::Carry => {}
                     Look::Stop => {
-                        send_safe(side, ports, j)?;
-                        return Err(format!("stopped at tick {j}"));
+                        send_safe(side, ports, k)?;
+                        return Err(format!("stopped at tick {k}"));
                     }
                     Look::Lost => {
-                        end = supervisor_lost(side, ports, j)?;
+                        end = supervisor_lost(side, ports, k)?;
                         break 'ticks;
                     }
                 }

@@ -126,6 +126,8 @@ pub struct Guard {
     pub stall_ticks: Vec<u64>,
     /// (child, reason) detections recorded and not yet re-armed.
     recorded: Vec<(usize, u32)>,
+    /// Latches the processes reported in their status: (child, fault code, fault tick, trip tick).
+    pub reported: Vec<(usize, u32, u64, u64)>,
 }
 
 impl Guard {
@@ -183,6 +185,7 @@ impl Guard {
             prev_look_ns: 0,
             stall_ticks: Vec::new(),
             recorded: Vec::new(),
+            reported: Vec::new(),
         }
     }
 
@@ -296,6 +299,8 @@ impl Guard {
                 if s.safe_reason != 0 && s.trip_tick != self.reported_trip[c] {
                     self.reported_trip[c] = s.trip_tick;
                     v.reported = Some((s.fault_tick, s.trip_tick));
+                    self.reported
+                        .push((c, s.fault_code, s.fault_tick, s.trip_tick));
                     let pf = (c, InterlockReason::ProcessFault.as_u32());
                     self.recorded.retain(|&r| r != pf);
                 }

@@ -106,6 +106,22 @@ fn realtime_events(
         e.host_stall = guard.stall_near(t.tick, window);
         out.push(e);
     }
+    // A latch the controller reported that its records cannot show (a plant silent in wall-clock time:
+    // no sample, so no row).
+    for &(c, code, fault_tick, trip_tick) in &guard.reported {
+        if c != CONTROL || trip.is_some_and(|t| t.tick == trip_tick) {
+            continue;
+        }
+        let Some(fc) = u16::try_from(code)
+            .ok()
+            .and_then(control_proc::FaultCode::from_code)
+        else {
+            continue;
+        };
+        let mut e = inputs.controller_event(fc.name(), code, Some(fault_tick), trip_tick);
+        e.host_stall = guard.stall_near(trip_tick, window);
+        out.push(e);
+    }
     if !realtime {
         // Lockstep: the supervisor layer is the twin's (its wall-clock deadlines are off).
         for e in plan.supervisor_twin(&l.scenario.interlock, timing.period_ns, timing.ticks) {
