@@ -574,7 +574,7 @@ fn run_realtime(
             if k + 1 >= cfg.ticks || waited_ns >= cfg.lockstep_timeout_ns {
                 break;
             }
-            if silent_periods % STATUS_EVERY_TICKS as u32 == 0 {
+            if silent_periods.is_multiple_of(STATUS_EVERY_TICKS as u32) {
                 match look_at_supervisor(side, ports, &mut watch, parent, k, late_until) {
                     Look::Carry => {}
                     Look::Stop => {
