@@ -62,7 +62,7 @@ impl InterlockReport {
             "controller" => 1,
             _ => 2,
         };
-        events.sort_by(|a, b| (a.trip_tick, rank(&a.layer)).cmp(&(b.trip_tick, rank(&b.layer))));
+        events.sort_by_key(|e| (e.trip_tick, rank(&e.layer)));
         for (i, e) in events.iter_mut().enumerate() {
             e.first = i == 0;
         }

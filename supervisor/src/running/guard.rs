@@ -396,10 +396,6 @@ impl Guard {
         w.trip_tick = 0;
     }
 
-    pub fn latched(&self) -> bool {
-        self.latch.latched()
-    }
-
     /// Did the plant stall (a host stall) within `before` ticks before `tick` (or up to one status period,
     /// 10 ticks, after it: the status that reports a stall comes after it)?
     pub fn stall_near(&self, tick: u64, before: u64) -> bool {
@@ -480,7 +476,7 @@ mod tests {
         let _ = p;
         let p = status(10_000, 100);
         g.look(1000 * ms + 1, [Some(&p), Some(&p)], [false; 2], [false; 2]);
-        assert!(!g.latched());
+        assert_eq!(g.word.latched, 0);
         assert_eq!(g.word.reset_seq, 0);
     }
 
@@ -512,9 +508,9 @@ mod tests {
         assert!(g.look(1_000_000, [Some(&s), Some(&s)], [false, true], [false; 2]));
         assert_eq!(g.trips[0].trip.reason, InterlockReason::ChildExited);
         g.look(3_000_000, [Some(&s), Some(&s)], [false, false], [false; 2]);
-        assert!(g.latched());
+        assert_eq!(g.word.latched, 1);
         g.look(7_000_000, [Some(&s), Some(&s)], [false, false], [false; 2]);
-        assert!(!g.latched());
+        assert_eq!(g.word.latched, 0);
         assert_eq!(g.word.reset_seq, 1);
     }
 }

@@ -633,8 +633,6 @@ pub fn run(args: &RunArgs) -> CliResult {
         timing,
         trace,
         wall_s,
-        // The controller's monitors latch a fault in its record: the controller layer's trip.
-        trip,
         late_commands: counts.late_commands,
         events,
     };

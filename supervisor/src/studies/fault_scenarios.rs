@@ -9,8 +9,6 @@
 pub enum Expectation {
     /// A trip detected by `layer` within `within` ticks of the fault.
     Trip { layer: &'static str, within: u64 },
-    /// A trip, by any layer, no bound (the physics decide which monitor sees it first).
-    TripAny,
     /// No trip; the controlled variable stays within `max_error_deg` of the set point after the fault.
     Tolerated { max_error_deg: f64 },
     /// Whatever happens is reported (a fault the EHA cannot be expected to survive or detect in 1 s).
@@ -86,7 +84,6 @@ pub fn text_of(c: &FaultCase) -> String {
         Trip { layer, within } => format!(
             "interlock = \"trip\"\ntrip_layer = \"{layer}\"\ntrip_within_ticks = {within}\n"
         ),
-        TripAny => "interlock = \"trip\"\n".into(),
         Tolerated { max_error_deg } => {
             format!("interlock = \"none\"\ntolerated_error_max_deg = {max_error_deg}\n")
         }

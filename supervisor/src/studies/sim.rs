@@ -173,14 +173,6 @@ impl InProcess {
         })
     }
 
-    /// The supervisor layer's trips of the twin (in-process and lockstep runs).
-    pub fn supervisor_events(&self) -> &[LogicalSupervisorEvent] {
-        &self.supervisor
-    }
-    pub fn plan(&self) -> &ProcessFaultPlan {
-        &self.plan
-    }
-
     /// One tick: y_k, u_k = C(y_k), the plant advances over [t_k, t_{k+1}) with the newest command it has
     /// (u_{k-1} unless a fault's twin says otherwise); `row` gets tick k.
     #[inline]
@@ -245,7 +237,6 @@ pub struct SimRun {
     pub timing: RunTiming,
     pub trace: TraceOutcome,
     pub wall_s: f64,
-    pub trip: Option<ControllerTrip>,
     pub late_commands: u64,
     /// Every layer's trips, for the report.
     pub events: Vec<InterlockEvent>,
@@ -331,7 +322,6 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         timing,
         trace,
         wall_s,
-        trip: sim.trip,
         late_commands: sim.plant.late_commands(),
         events,
     })

@@ -31,7 +31,7 @@ fn run(l: &mut Loaded) -> SimRun {
 fn paper_case_meets_its_tolerances() {
     let mut l = load(Some("paper-case")).unwrap();
     let r = run(&mut l);
-    assert!(r.trip.is_none(), "no interlock: {:?}", r.trip);
+    assert!(r.events.is_empty(), "no interlock: {:?}", r.events);
     let e = evaluate(
         &r.trace.data,
         &l.scenario,

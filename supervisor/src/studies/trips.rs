@@ -39,7 +39,7 @@ impl TripInputs<'_> {
     fn late_within(&self, tick: u64, window: u64) -> bool {
         let hi = (tick as usize + 1).min(self.late.len());
         let lo = (tick.saturating_sub(window) as usize).min(hi);
-        self.late[lo..hi].iter().any(|&v| v == 1.0)
+        self.late[lo..hi].contains(&1.0)
     }
 
     /// The report's event for `trip` (`reason`: the name to print).
@@ -54,7 +54,8 @@ impl TripInputs<'_> {
         let process_event = trip.layer == InterlockLayer::Supervisor
             || trip.reason == InterlockReason::SupervisorLost;
         let ctx = TripContext {
-            process_fault_injected: injected.is_some_and(|(_, p)| p),
+            process_fault_injected: injected.is_some_and(|(_, p)| p)
+                || self.plan.any_at(trip.fault_tick),
             plant_fault_injected: injected.is_some_and(|(_, p)| !p),
             host_stall,
             commands_late: trip.reason == InterlockReason::PlantWatchdog

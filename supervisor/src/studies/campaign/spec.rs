@@ -237,8 +237,8 @@ fn stream(seed: u64, tag: u64, index: u64) -> u64 {
     SplitMix64::new(a ^ index).next_u64()
 }
 
-const TAG_ENTRY: u64 = 0x656e_7472_79;
-const TAG_TIMES: u64 = 0x7469_6d65_73;
+const TAG_ENTRY: u64 = 0x0065_6e74_7279;
+const TAG_TIMES: u64 = 0x0074_696d_6573;
 const TAG_MC: u64 = 0x6d63;
 
 /// The seed of entry `id`: 53 bits, so it is exact in TOML, JSON and CSV.
