@@ -320,7 +320,10 @@ impl MonitorConfig {
             setpoint_rad: Band::new(n.travel_min_rad, n.travel_max_rad),
             // 30 ms switching time + 20 ms.
             mode_valve_mismatch_ticks: (0.050 * ticks_per_s) as u32,
-            plant_flag_mask: 0,
+            // The inverter bridge tripped (shoot-through protection): the drive is lost, the surface is
+            // no longer held; the EHA's answer is its fail-safe. (Bit 0 of the sensors' status flags,
+            // `rt_core::contract::payloads::plant_flags::BRIDGE_TRIPPED`.)
+            plant_flag_mask: 1,
             policy: Policy::default(),
         }
     }
