@@ -454,13 +454,16 @@ mod tests {
         let mut g = Guard::new(&policy, &ProcessFaultPlan::default(), 100_000);
         g.start(0);
         let p = status(0, 1);
-        let c = status(0, 1);
         let ms = 1_000_000u64;
         let mut latched_at = None;
         for i in 1..=20u64 {
             // The plant's heartbeat moves, the controller's stops after 5 ms.
             let p = status(i * 10, i + 1);
-            let c = if i <= 5 { status(i * 10, i + 1) } else { c };
+            let c = if i <= 5 {
+                status(i * 10, i + 1)
+            } else {
+                status(50, 6)
+            };
             if g.look(i * ms, [Some(&p), Some(&c)], [false; 2], [false; 2]) {
                 assert!(latched_at.is_none());
                 latched_at = Some(i);

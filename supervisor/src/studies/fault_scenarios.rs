@@ -11,8 +11,6 @@ pub enum Expectation {
     Trip { layer: &'static str, within: u64 },
     /// No trip; the controlled variable stays within `max_error_deg` of the set point after the fault.
     Tolerated { max_error_deg: f64 },
-    /// Whatever happens is reported (a fault the EHA cannot be expected to survive or detect in 1 s).
-    Any,
 }
 
 /// One entry: kind, magnitude, duration (s, optional), expectation, and why.
@@ -87,7 +85,6 @@ pub fn text_of(c: &FaultCase) -> String {
         Tolerated { max_error_deg } => {
             format!("interlock = \"none\"\ntolerated_error_max_deg = {max_error_deg}\n")
         }
-        Any => "interlock = \"any\"\n".into(),
     };
     format!(
         "name = \"{name}\"\ndescription = \"{kind} at 0.4 s (magnitude {m}): {why}\"\nduration_s = 1.0\n\n\
