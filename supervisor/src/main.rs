@@ -36,6 +36,10 @@ enum Command {
     /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for
     /// `eha replay`.
     Run(running::run_cmd::RunArgs),
+    /// The two-process system on a repeating mission profile for `--duration`: an interval log and
+    /// per-interval figures (latency, misses, page faults, context switches, RSS, allocations), report.json
+    /// with a `soak` key, plots. Ctrl-C ends it early with the report of what ran.
+    Soak(running::soak::SoakArgs),
     /// Remove what killed runs left behind (iceoryx2 resources of dead nodes, stale record rings).
     Clean(running::clean::CleanArgs),
     /// Re-execute a run of `eha run` in one process with its recorded schedule and check its trace hash.
@@ -72,6 +76,7 @@ fn main() {
         Command::Aero(a) => tools::aero::run(a),
         Command::IpcPeer(a) => tools::bench_ipc::run_peer(a),
         Command::Run(a) => running::run_cmd::run(a),
+        Command::Soak(a) => running::soak::soak(a),
         Command::Sim(a) => studies::sim_cmd::run(a),
         Command::Replay(a) => studies::replay::run(a),
         Command::Clean(a) => running::clean::run(a),

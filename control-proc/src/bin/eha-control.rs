@@ -59,6 +59,10 @@ const OVERRUN_PAST_DIV: u64 = 4;
 const DELAY_QUEUE: usize = 128;
 const ROW_LEN: usize = 1 + CONTROL_COLUMNS.len();
 
+/// Counts every allocation, per thread: the loop's count goes out in its status (`loop_allocs`).
+#[global_allocator]
+static ALLOC: latency::alloc::CountingAlloc = latency::alloc::CountingAlloc;
+
 fn main() {
     let code = match run() {
         Ok(()) => 0,
@@ -110,6 +114,10 @@ fn run() -> Result<(), String> {
         word: None,
         delayed: Box::new([None; DELAY_QUEUE]),
         silent_reported: false,
+        allocs0: 0,
+        ipc_allocs: 0,
+        ipc_sends: 0,
+        loop_ended: false,
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -154,6 +162,13 @@ struct Ports {
     delayed: Box<[Option<(u64, CommandsV1)>; DELAY_QUEUE]>,
     /// The plant's silence was reported as a stale sample (held in the status; cleared by a reset).
     silent_reported: bool,
+    /// The loop thread's allocation count when the loop started.
+    allocs0: u64,
+    /// Allocations made inside iceoryx2 sends (counted apart from project code), and the sends.
+    ipc_allocs: u64,
+    ipc_sends: u64,
+    /// The loop has ended: `loop_allocs` keeps its count at the loop's end (the exit path allocates).
+    loop_ended: bool,
 }
 
 impl Ports {
@@ -165,7 +180,15 @@ impl Ports {
         s.records_written = self.ring.written();
         s.records_dropped = self.ring.dropped();
         s.publish_ns = MonotonicClock.now_ns();
-        self.status.send(s).map(|_| ()).map_err(|e| e.to_string())
+        if !self.loop_ended {
+            s.loop_allocs = latency::alloc::thread_allocs()
+                .saturating_sub(self.allocs0)
+                .saturating_sub(self.ipc_allocs);
+        }
+        let (r, n) = latency::alloc::count_thread_allocs(|| self.status.send(s));
+        self.ipc_allocs += n;
+        self.ipc_sends += 1;
+        r.map(|_| ()).map_err(|e| e.to_string())
     }
 
     fn refresh_word(&mut self) -> Option<&InterlockV1> {
@@ -180,10 +203,10 @@ impl Ports {
     }
 
     fn send(&mut self, msg: &CommandsV1) -> Result<(), String> {
-        self.commands
-            .send(msg)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        let (r, n) = latency::alloc::count_thread_allocs(|| self.commands.send(msg));
+        self.ipc_allocs += n;
+        self.ipc_sends += 1;
+        r.map(|_| ()).map_err(|e| e.to_string())
     }
 
     /// Holds `msg` back until the controller processes tick `due`; a full queue sends its earliest first.
@@ -516,6 +539,9 @@ fn run_realtime(
     let mut end = End::Finished;
     // The first tick neither answered nor counted as skipped.
     let mut next_unanswered = 0u64;
+    ports.allocs0 = latency::alloc::thread_allocs();
+    ports.ipc_allocs = 0;
+    ports.ipc_sends = 0;
     'ticks: while let Some(tick) = exec.next_tick() {
         let k = tick.index;
         wake_max = wake_max.max(tick.wake_latency_ns);
@@ -657,6 +683,7 @@ fn run_realtime(
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
     let length =
         std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
+    write_alloc_counts(&cfg.run_dir, "control", ports)?;
     rt_core::process::write_loop_histograms(
         &cfg.run_dir,
         "control",
@@ -706,4 +733,23 @@ fn newest_from(
         return ports.sensors.take_newest().map_err(|e| e.to_string());
     }
     Ok(None)
+}
+
+/// Writes `<who>.allocs.json` in the run directory: the loop thread's allocations by project code and, apart,
+/// those made inside iceoryx2's send (its per-loan allocation, if any), DESIGN.md section 8.
+fn write_alloc_counts(run_dir: &str, who: &str, ports: &mut Ports) -> Result<(), String> {
+    let loop_allocs = latency::alloc::thread_allocs()
+        .saturating_sub(ports.allocs0)
+        .saturating_sub(ports.ipc_allocs);
+    ports.status_msg.loop_allocs = loop_allocs;
+    ports.loop_ended = true;
+    let text = format!(
+        "{{\"counting_active\":{},\"loop_allocs\":{},\"ipc_send_allocs\":{},\"ipc_sends\":{}}}\n",
+        latency::alloc::counting_active(),
+        loop_allocs,
+        ports.ipc_allocs,
+        ports.ipc_sends
+    );
+    let p = std::path::Path::new(run_dir).join(format!("{who}.allocs.json"));
+    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
 }

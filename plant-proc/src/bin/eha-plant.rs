@@ -32,6 +32,10 @@ const SENT_RING: usize = 128;
 /// Row: the tick, then the plant's trace columns.
 const ROW_LEN: usize = 1 + PLANT_COLUMNS.len();
 
+/// Counts every allocation, per thread: the loop's count goes out in its status (`loop_allocs`).
+#[global_allocator]
+static ALLOC: latency::alloc::CountingAlloc = latency::alloc::CountingAlloc;
+
 fn main() {
     let code = match run() {
         Ok(()) => 0,
@@ -77,6 +81,10 @@ fn run() -> Result<(), String> {
         },
         safe: false,
         word: None,
+        allocs0: 0,
+        ipc_allocs: 0,
+        ipc_sends: 0,
+        loop_ended: false,
     };
 
     connect_peers(&ports, cfg.start_timeout_ns)?;
@@ -109,6 +117,13 @@ struct Ports {
     safe: bool,
     /// The newest supervisor word received.
     word: Option<InterlockV1>,
+    /// The loop thread's allocation count when the loop started.
+    allocs0: u64,
+    /// Allocations made inside iceoryx2 sends (counted apart from project code), and the sends.
+    ipc_allocs: u64,
+    ipc_sends: u64,
+    /// The loop has ended: `loop_allocs` keeps its count at the loop's end (the exit path allocates).
+    loop_ended: bool,
 }
 
 impl Ports {
@@ -124,7 +139,15 @@ impl Ports {
         s.records_written = self.ring.written();
         s.records_dropped = self.ring.dropped();
         s.publish_ns = MonotonicClock.now_ns();
-        self.status.send(s).map(|_| ()).map_err(|e| e.to_string())
+        if !self.loop_ended {
+            s.loop_allocs = latency::alloc::thread_allocs()
+                .saturating_sub(self.allocs0)
+                .saturating_sub(self.ipc_allocs);
+        }
+        let (r, n) = latency::alloc::count_thread_allocs(|| self.status.send(s));
+        self.ipc_allocs += n;
+        self.ipc_sends += 1;
+        r.map(|_| ()).map_err(|e| e.to_string())
     }
 
     /// Receives the supervisor's newest word (kept: the channel is a state channel).
@@ -211,11 +234,10 @@ fn publish_sample(
         return Ok(());
     }
     let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);
-    ports
-        .sensors
-        .send(&y)
-        .map(|_| ())
-        .map_err(|e| e.to_string())
+    let (r, n) = latency::alloc::count_thread_allocs(|| ports.sensors.send(&y));
+    ports.ipc_allocs += n;
+    ports.ipc_sends += 1;
+    r.map(|_| ()).map_err(|e| e.to_string())
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Result<(), String> {
@@ -295,6 +317,9 @@ fn run_realtime(
     let mut late_until = 0u64;
     let mut miss_run = 0u64;
     let mut leaving: Option<u64> = None;
+    ports.allocs0 = latency::alloc::thread_allocs();
+    ports.ipc_allocs = 0;
+    ports.ipc_sends = 0;
     while let Some(tick) = exec.next_tick() {
         wake_max = wake_max.max(tick.wake_latency_ns);
         let k = tick.index;
@@ -309,7 +334,7 @@ fn run_realtime(
             ));
         }
         if process::stop_requested() {
-            if (process::parent_died() || process::parent_pid() != parent) {
+            if process::parent_died() || process::parent_pid() != parent {
                 // The death signal: the supervisor died. Go safe at this tick, record it, then exit.
                 side.supervisor_lost();
                 leaving = Some(k);
@@ -385,6 +410,7 @@ fn run_realtime(
     s.exec_ns_max = exec.exec_hist().summary().max_ns;
     let length =
         std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
+    write_alloc_counts(&cfg.run_dir, "plant", ports)?;
     rt_core::process::write_loop_histograms(
         &cfg.run_dir,
         "plant",
@@ -397,4 +423,23 @@ fn run_realtime(
             ("round_trip", &round_trip),
         ],
     )
+}
+
+/// Writes `<who>.allocs.json` in the run directory: the loop thread's allocations by project code and, apart,
+/// those made inside iceoryx2's send (its per-loan allocation, if any), DESIGN.md section 8.
+fn write_alloc_counts(run_dir: &str, who: &str, ports: &mut Ports) -> Result<(), String> {
+    let loop_allocs = latency::alloc::thread_allocs()
+        .saturating_sub(ports.allocs0)
+        .saturating_sub(ports.ipc_allocs);
+    ports.status_msg.loop_allocs = loop_allocs;
+    ports.loop_ended = true;
+    let text = format!(
+        "{{\"counting_active\":{},\"loop_allocs\":{},\"ipc_send_allocs\":{},\"ipc_sends\":{}}}\n",
+        latency::alloc::counting_active(),
+        loop_allocs,
+        ports.ipc_allocs,
+        ports.ipc_sends
+    );
+    let p = std::path::Path::new(run_dir).join(format!("{who}.allocs.json"));
+    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
 }

@@ -7,3 +7,4 @@ pub mod merge;
 pub mod relay;
 pub mod run_cmd;
 pub mod schedule;
+pub mod soak;

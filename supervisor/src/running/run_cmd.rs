@@ -209,8 +209,49 @@ pub struct RunArgs {
     pub json: bool,
 }
 
+/// What a caller other than `eha run` (the soak) changes in a run, and sees of it while it goes.
+#[derive(Default)]
+pub struct RunHooks<'a> {
+    /// Write `trace.csv` (default true).
+    pub csv: Option<bool>,
+    /// Keep the full-rate `records.bin` (default true).
+    pub records: Option<bool>,
+    /// Decimation of the in-memory trace copy (default: every tick up to 600 000 ticks, else `--decimate`).
+    pub memory_decimate: Option<u32>,
+    /// Called once per supervisor loop (1 ms) while the processes run.
+    pub on_loop: Option<&'a mut dyn FnMut(&LoopView<'_>)>,
+    /// Set by the run: its directory, once created.
+    pub dir: Option<PathBuf>,
+}
+
+/// What the supervisor knows at one pass of its loop (for [`RunHooks::on_loop`]).
+pub struct LoopView<'a> {
+    /// The run's directory.
+    pub dir: &'a Path,
+    /// The newest status of each process (plant, control), if any came yet.
+    pub latest: [Option<StatusV2>; 2],
+    /// The processes' pids (plant, control).
+    pub pids: [u32; 2],
+    /// Records the rings could not take, both rings.
+    pub dropped: u64,
+    /// Trips the supervisor layer latched so far.
+    pub supervisor_trips: usize,
+    /// Rows merged so far (ticks whose records both ends wrote).
+    pub rows: u64,
+}
+
 /// `eha run`.
 pub fn run(args: &RunArgs) -> CliResult {
+    let l = load(args.scenario.as_deref())?;
+    run_with(args, l, &mut RunHooks::default())
+}
+
+/// `eha run` of an already loaded scenario, with `hooks`.
+pub fn run_with(
+    args: &RunArgs,
+    l: crate::studies::scenarios::Loaded,
+    hooks: &mut RunHooks,
+) -> CliResult {
     let mode = match args.mode.as_str() {
         "realtime" => RunMode::Realtime,
         "lockstep" => RunMode::Lockstep,
@@ -254,11 +295,12 @@ pub fn run(args: &RunArgs) -> CliResult {
                 args.lockstep_timeout
             ))
         })?;
-    let mut l = load(args.scenario.as_deref())?;
+    let mut l = l;
     let timing = resolve_timing(&mut l)?;
     let bins = find_binaries(args.bin_dir.as_deref())?;
     let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
     let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
+    hooks.dir = Some(dir.clone());
 
     // Leftovers of killed runs: never an error for the user.
     let _ = cleanup_stale();
@@ -438,14 +480,17 @@ pub fn run(args: &RunArgs) -> CliResult {
         std::thread::sleep(SUPERVISOR_PERIOD);
     }
 
-    let files = TraceFiles::in_dir(&dir, true);
+    let mut files = TraceFiles::in_dir(&dir, hooks.records.unwrap_or(true));
+    if hooks.csv == Some(false) {
+        files.csv = None;
+    }
     let topts = TraceOptions {
         decimate: args.decimate,
-        memory_decimate: if timing.ticks <= 600_000 {
+        memory_decimate: hooks.memory_decimate.unwrap_or(if timing.ticks <= 600_000 {
             1
         } else {
             args.decimate
-        },
+        }),
         expected_rows: timing.ticks,
         ..TraceOptions::default()
     };
@@ -521,6 +566,16 @@ pub fn run(args: &RunArgs) -> CliResult {
                 early,
                 finished,
             );
+        }
+        if let Some(f) = hooks.on_loop.as_mut() {
+            f(&LoopView {
+                dir: &dir,
+                latest,
+                pids: [pids[0], pids[1]],
+                dropped: plant_ring.dropped() + control_ring.dropped(),
+                supervisor_trips: guard.trips.len(),
+                rows: merger.counts().rows,
+            });
         }
         // The plant is gone (finished, or died): the controller has nothing left to answer. One that does not
         // end by itself within the deadline (stopped by a hang fault, or hung) is stopped.
