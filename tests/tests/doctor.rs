@@ -31,7 +31,17 @@ const ITEMS: [&str; 12] = [
 /// Runs the doctor with `--json --duration 200ms` through `cmd` and returns its parsed output.
 fn doctor_json(mut cmd: Command) -> Value {
     cmd.args(["doctor", "--json", "--duration", "200ms"]);
-    let f = run_with_timeout(&mut cmd, TIMEOUT);
+    let mut f = run_with_timeout(&mut cmd, TIMEOUT);
+    // A freshly copied binary can be refused with ETXTBSY while another test thread's fork still holds
+    // the copy's write descriptor (a known race of copying then executing in a multi-threaded test):
+    // retry, bounded.
+    for _ in 0..50 {
+        if !f.stderr.contains("Text file busy") {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        f = run_with_timeout(&mut cmd, TIMEOUT);
+    }
     assert_eq!(
         f.status.code(),
         Some(0),

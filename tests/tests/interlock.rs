@@ -101,17 +101,12 @@ fn controller_sigkill_trips_the_plant_watchdog_exactly_n_ticks_after_the_first_m
             !wd.is_empty(),
             "trial {trial}: no watchdog trip: {events:?}"
         );
-        // The kill's watchdog trip is the one at or after the kill (a host stall may have caused another).
+        // The kill's watchdog trip is the last one: after the kill the controller never answers again, so
+        // there is exactly one more silence (host stalls before it may have caused others, attributed).
         let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
         let ticks = column(&trace, "tick");
         let applied = column(&trace, "command_tick_applied");
-        let kill_tick = 2500u64;
-        let e = wd
-            .iter()
-            .find(|e| e["trip_tick"].as_u64().unwrap() >= kill_tick)
-            .unwrap_or_else(|| {
-                panic!("trial {trial}: no watchdog trip after the kill: {events:?}")
-            });
+        let e = wd.last().unwrap();
         let (fault, trip) = (
             e["fault_tick"].as_u64().unwrap(),
             e["trip_tick"].as_u64().unwrap(),

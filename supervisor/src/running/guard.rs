@@ -196,17 +196,23 @@ impl Guard {
         self.prev_look_ns = anchor_ns;
     }
 
-    /// The plant's tick at `now_ns` (its timeline shifted by the stalls it re-anchored over).
+    /// The plant's tick at `now_ns`: its newest status's tick plus the periods since it published it (the
+    /// plant's timeline shifts by every stall it re-anchors over, so the anchor alone would run ahead);
+    /// before the first status, from the anchor.
     pub fn tick_at(&self, now_ns: u64, plant: &StatusV2) -> u64 {
-        now_ns
-            .saturating_sub(self.anchor_ns)
-            .saturating_sub(plant.stall_ns_total)
-            / self.period_ns
+        if plant.publish_ns == 0 {
+            return now_ns.saturating_sub(self.anchor_ns) / self.period_ns;
+        }
+        plant.tick + now_ns.saturating_sub(plant.publish_ns) / self.period_ns
     }
 
-    /// Wall-clock time of tick `k` on the plant's timeline now.
+    /// Wall-clock time of tick `k` on the plant's timeline as its newest status has it.
     pub fn wall_of(&self, k: u64, plant: &StatusV2) -> u64 {
-        self.anchor_ns + k * self.period_ns + plant.stall_ns_total
+        if plant.publish_ns == 0 {
+            return self.anchor_ns + k * self.period_ns;
+        }
+        let ahead = k.saturating_sub(plant.tick) * self.period_ns;
+        plant.publish_ns + ahead
     }
 
     /// The next delivery's wall-clock time, if any (the loop sleeps exactly until it when it is near).
