@@ -38,6 +38,85 @@ pub struct Merger {
     pub applied_exceptions: Vec<(u64, i64)>,
     /// The first tick whose controller record carries a latched fault, and its code.
     pub controller_trip: Option<(u64, u16)>,
+    /// The interlock as the records show it, tick by tick (exact, whatever the in-memory trace keeps).
+    pub seen: InterlockSeen,
+    cols: Option<InterlockCols>,
+}
+
+/// What the merged records show of the interlock: every tick where an outside input took effect, and the
+/// plant layer's trips.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct InterlockSeen {
+    /// Ticks at which `interlock_external` rose (the plant applied the supervisor's latch).
+    pub plant_interlock: Vec<u64>,
+    /// Ticks at which `plant_reset` was 1 (every reset, the scenario's included).
+    pub plant_resets: Vec<u64>,
+    /// Ticks at which `supervisor_latch` rose in the controller's records (skipped rows carry the last).
+    pub control_interlock: Vec<u64>,
+    /// Ticks at which the controller's `reset_applied` was 1.
+    pub control_resets: Vec<u64>,
+    /// (tick, reason code) of every plant-layer trip (`plant_trip_now`).
+    pub plant_trips: Vec<(u64, u32)>,
+    external_prev: bool,
+    latch_prev: bool,
+}
+
+/// Column of `name` in a merged row.
+fn col(name: &str) -> usize {
+    crate::studies::sim::trace_schema()
+        .ok()
+        .and_then(|s| s.names().position(|n| n == name))
+        .unwrap_or(usize::MAX)
+}
+
+/// The interlock columns' positions, found once.
+#[derive(Debug, Clone, Copy)]
+struct InterlockCols {
+    external: usize,
+    plant_reset: usize,
+    trip_now: usize,
+    latch: usize,
+    reset: usize,
+}
+
+impl InterlockCols {
+    fn find() -> InterlockCols {
+        InterlockCols {
+            external: col("interlock_external"),
+            plant_reset: col("plant_reset"),
+            trip_now: col("plant_trip_now"),
+            latch: col("supervisor_latch"),
+            reset: col("reset_applied"),
+        }
+    }
+}
+
+impl InterlockSeen {
+    fn push(&mut self, k: u64, row: &[f64], c: &InterlockCols) {
+        let at = |i: usize| row.get(i).copied().unwrap_or(0.0);
+        let external = at(c.external) == 1.0;
+        if external && !self.external_prev {
+            self.plant_interlock.push(k);
+        }
+        self.external_prev = external;
+        if at(c.plant_reset) == 1.0 {
+            self.plant_resets.push(k);
+        }
+        let code = at(c.trip_now);
+        if code > 0.0 {
+            self.plant_trips.push((k, code as u32));
+        }
+        let latch = at(c.latch);
+        if !latch.is_nan() {
+            if latch == 1.0 && !self.latch_prev {
+                self.control_interlock.push(k);
+            }
+            self.latch_prev = latch == 1.0;
+        }
+        if at(c.reset) == 1.0 {
+            self.control_resets.push(k);
+        }
+    }
 }
 
 const LATE_COL: usize = PLANT_OFFSET + 31; // "late_command" in PLANT_COLUMNS (checked in tests)
@@ -56,6 +135,8 @@ impl Merger {
             skipped_ticks: Vec::new(),
             applied_exceptions: Vec::new(),
             controller_trip: None,
+            seen: InterlockSeen::default(),
+            cols: None,
         }
     }
 
@@ -87,6 +168,7 @@ impl Merger {
     /// Emits every complete row (all rows when `finished`) through `out`.
     pub fn emit(&mut self, finished: bool, mut out: impl FnMut(&[f64])) {
         let mut row = [0.0f64; ROW_LEN];
+        let cols = *self.cols.get_or_insert_with(InterlockCols::find);
         while let Some(p) = self.plant.front() {
             let k = p[0] as u64;
             // Drop controller rows older than k (they have no plant row: misordered).
@@ -126,6 +208,7 @@ impl Merger {
             if k > 0 && applied != (k - 1) as f64 {
                 self.applied_exceptions.push((k, applied as i64));
             }
+            self.seen.push(k, &row, &cols);
             self.counts.rows += 1;
             out(&row);
         }

@@ -58,15 +58,16 @@ fn realtime_events(
     l: &crate::studies::scenarios::Loaded,
     timing: &crate::studies::sim::RunTiming,
     plan: &ProcessFaultPlan,
-    data: &crate::outputs::trace::TraceData,
-    guard: &Guard,
+    seen: &super::merge::InterlockSeen,
+    late: &[u64],
+    // None in lockstep (the supervisor layer is the twin's there).
+    guard: Option<&Guard>,
     trip: Option<ControllerTrip>,
-    realtime: bool,
 ) -> Vec<crate::outputs::report::InterlockEvent> {
+    let stall_near = |k: u64, w: u64| guard.is_some_and(|g| g.stall_near(k, w));
     use crate::studies::trips::{role_name, TripInputs};
     use rt_core::contract::interlock::Trip;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
-    let late = data.column("late_command").unwrap_or(&[]);
     let inputs = TripInputs {
         scenario: &l.scenario,
         plan,
@@ -76,15 +77,11 @@ fn realtime_events(
     let n = u64::from(l.scenario.interlock.watchdog_ticks);
     let window = 2 * n;
     let mut out = Vec::new();
-    if let (Some(ticks), Some(now)) = (data.column("tick"), data.column("plant_trip_now")) {
-        for (&k, &code) in ticks.iter().zip(now) {
-            let Some(reason) = (code as u32 != 0)
-                .then(|| InterlockReason::from_u32(code as u32))
-                .flatten()
-            else {
+    {
+        for &(k, code) in &seen.plant_trips {
+            let Some(reason) = InterlockReason::from_u32(code) else {
                 continue;
             };
-            let k = k as u64;
             let fault_tick = if reason == InterlockReason::PlantWatchdog {
                 k + 1 - n
             } else {
@@ -97,18 +94,18 @@ fn realtime_events(
                 fault_tick,
                 trip_tick: k,
             };
-            let stall = guard.stall_near(k, window);
+            let stall = stall_near(k, window);
             out.push(inputs.event(&t, reason.as_str().into(), Some("plant"), stall));
         }
     }
     if let Some(t) = trip {
         let mut e = inputs.controller_event(t.code.name(), t.code as u32, None, t.tick);
-        e.host_stall = guard.stall_near(t.tick, window);
+        e.host_stall = stall_near(t.tick, window);
         out.push(e);
     }
     // A latch the controller reported that its records cannot show (a plant silent in wall-clock time:
     // no sample, so no row).
-    for &(c, code, fault_tick, trip_tick) in &guard.reported {
+    for &(c, code, fault_tick, trip_tick) in guard.map_or(&[][..], |g| &g.reported[..]) {
         if c != CONTROL || trip.is_some_and(|t| t.tick == trip_tick) {
             continue;
         }
@@ -119,10 +116,10 @@ fn realtime_events(
             continue;
         };
         let mut e = inputs.controller_event(fc.name(), code, Some(fault_tick), trip_tick);
-        e.host_stall = guard.stall_near(trip_tick, window);
+        e.host_stall = stall_near(trip_tick, window);
         out.push(e);
     }
-    if !realtime {
+    let Some(guard) = guard else {
         // Lockstep: the supervisor layer is the twin's (its wall-clock deadlines are off).
         for e in plan.supervisor_twin(&l.scenario.interlock, timing.period_ns, timing.ticks) {
             let t = Trip {
@@ -135,7 +132,7 @@ fn realtime_events(
             out.push(inputs.event(&t, e.reason.as_str().into(), role_name(e.role), false));
         }
         return out;
-    }
+    };
     for st in &guard.trips {
         let t = &st.trip;
         let mut e = inputs.event(
@@ -222,6 +219,8 @@ pub struct RunHooks<'a> {
     pub on_loop: Option<&'a mut dyn FnMut(&LoopView<'_>)>,
     /// Set by the run: its directory, once created.
     pub dir: Option<PathBuf>,
+    /// Print nothing at the end (the caller prints its own summary); the exit code is the same.
+    pub quiet: bool,
 }
 
 /// What the supervisor knows at one pass of its loop (for [`RunHooks::on_loop`]).
@@ -441,16 +440,6 @@ pub fn run_with(
     publish(&mut word, &mut interlock);
 
     let mut children = Children::spawn(&bins, &config_file, &dir)?;
-    write(
-        "pids.json",
-        &serde_json::json!({
-            "supervisor": std::process::id(),
-            "plant": children.plant.id(),
-            "control": children.control.id(),
-            "run_id": run_id.as_str(),
-        })
-        .to_string(),
-    )?;
 
     // Both Ready, bounded; a child that dies first ends the run.
     let t0 = Instant::now();
@@ -479,6 +468,18 @@ pub fn run_with(
         publish(&mut word, &mut interlock);
         std::thread::sleep(SUPERVISOR_PERIOD);
     }
+
+    // Written once both processes are ready: a tool that waits for it finds a run that is starting.
+    write(
+        "pids.json",
+        &serde_json::json!({
+            "supervisor": std::process::id(),
+            "plant": children.plant.id(),
+            "control": children.control.id(),
+            "run_id": run_id.as_str(),
+        })
+        .to_string(),
+    )?;
 
     let mut files = TraceFiles::in_dir(&dir, hooks.records.unwrap_or(true));
     if hooks.csv == Some(false) {
@@ -674,7 +675,7 @@ pub fn run_with(
         delivered: guard.delivered.clone(),
         ..Schedule::default()
     };
-    schedule.take_interlock_from(&trace.data, &l.scenario, timing.period_ns);
+    schedule.take_interlock_from(&merger.seen, &l.scenario, timing.period_ns);
     write(
         "schedule.json",
         &serde_json::to_string(&schedule).map_err(|e| CliError::infra(e.to_string()))?,
@@ -683,7 +684,17 @@ pub fn run_with(
     let trip = merger.controller_trip.and_then(|(tick, code)| {
         control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
     });
-    let events = realtime_events(&l, &timing, &plan, &trace.data, &guard, trip, realtime);
+    // Late ticks: every tick the plant applied anything but u_{k-1}.
+    let late: Vec<u64> = schedule.applied_exceptions.iter().map(|e| e.0).collect();
+    let events = realtime_events(
+        &l,
+        &timing,
+        &plan,
+        &merger.seen,
+        &late,
+        realtime.then_some(&guard),
+        trip,
+    );
     let sim_run = SimRun {
         timing,
         trace,
@@ -745,6 +756,13 @@ pub fn run_with(
             exit.control,
             dir.display()
         );
+    }
+    if hooks.quiet {
+        return Ok(if report.result == "pass" {
+            crate::error::EXIT_OK
+        } else {
+            crate::error::EXIT_FAILED
+        });
     }
     finish(&dir, &report, args.json)
 }

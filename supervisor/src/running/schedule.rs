@@ -36,65 +36,34 @@ pub struct Schedule {
     pub delivered: Vec<super::guard::Delivered>,
 }
 
-/// Ticks where `col` rises from 0 to nonzero (`only`: the value it must rise to, if given).
-fn rising(ticks: &[f64], col: &[f64], only: Option<f64>) -> Vec<u64> {
-    let mut prev = 0.0;
-    let mut out = Vec::new();
-    for (&k, &v) in ticks.iter().zip(col) {
-        let v = if v.is_nan() { prev } else { v };
-        if v != 0.0 && prev == 0.0 && only.is_none_or(|o| o == v) {
-            out.push(k as u64);
-        }
-        prev = v;
-    }
-    out
-}
-
-/// Ticks where `col` is 1 (pulses), minus `except`.
-fn pulses(ticks: &[f64], col: &[f64], except: &[u64]) -> Vec<u64> {
-    ticks
-        .iter()
-        .zip(col)
-        .filter(|&(_, &v)| v == 1.0)
-        .map(|(&k, _)| k as u64)
-        .filter(|k| !except.contains(k))
-        .collect()
-}
-
 impl Schedule {
-    /// The interlock's inputs from outside the timeline, read from the merged records: where each process
-    /// applied the supervisor's latch or a published reset, where the plant lost the supervisor.
+    /// The interlock's inputs from outside the timeline, as the merged records showed them: where each
+    /// process applied the supervisor's latch or a published reset (the scenario's own resets are part of
+    /// the scenario, not listed), where the plant lost the supervisor.
     pub fn take_interlock_from(
         &mut self,
-        d: &crate::outputs::trace::TraceData,
+        seen: &super::merge::InterlockSeen,
         scenario: &rt_core::contract::scenario::Scenario,
         period_ns: u64,
     ) {
-        let Some(ticks) = d.column("tick") else {
-            return;
-        };
         let scenario_resets: Vec<u64> = scenario.interlock.reset_ticks(period_ns).collect();
-        let lost = f64::from(rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32());
-        if let Some(c) = d.column("interlock_external") {
-            self.plant_interlock = rising(ticks, c, None);
-        }
-        if let Some(c) = d.column("plant_trip_now") {
-            self.plant_supervisor_lost = ticks
-                .iter()
-                .zip(c)
-                .filter(|&(_, &v)| v == lost)
-                .map(|(&k, _)| k as u64)
-                .collect();
-        }
-        if let Some(c) = d.column("plant_reset") {
-            self.plant_resets = pulses(ticks, c, &scenario_resets);
-        }
-        if let Some(c) = d.column("supervisor_latch") {
-            self.control_interlock = rising(ticks, c, None);
-        }
-        if let Some(c) = d.column("reset_applied") {
-            self.control_resets = pulses(ticks, c, &scenario_resets);
-        }
+        let lost = rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32();
+        let outside = |v: &[u64]| -> Vec<u64> {
+            v.iter()
+                .copied()
+                .filter(|k| !scenario_resets.contains(k))
+                .collect()
+        };
+        self.plant_interlock = seen.plant_interlock.clone();
+        self.plant_supervisor_lost = seen
+            .plant_trips
+            .iter()
+            .filter(|t| t.1 == lost)
+            .map(|t| t.0)
+            .collect();
+        self.plant_resets = outside(&seen.plant_resets);
+        self.control_interlock = seen.control_interlock.clone();
+        self.control_resets = outside(&seen.control_resets);
     }
 
     /// The command tick the plant applied at tick `k` (None: the trim command).

@@ -244,8 +244,8 @@ pub struct SimRun {
 
 impl InProcess {
     /// Every layer's trips of this run: the plant's (watchdog, supervisor watch), the controller's
-    /// monitors, the supervisor twin's. `late`: the trace's `late_command` column by tick (or empty).
-    pub fn events(&self, scenario: &Scenario, period_ns: u64, late: &[f64]) -> Vec<InterlockEvent> {
+    /// monitors, the supervisor twin's. `late`: the ticks the plant held an older command, increasing.
+    pub fn events(&self, scenario: &Scenario, period_ns: u64, late: &[u64]) -> Vec<InterlockEvent> {
         let inputs = TripInputs {
             scenario,
             plan: &self.plan,
@@ -301,9 +301,18 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
     let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;
     let mut row = [0.0f64; ROW_LEN];
     let bar = crate::outputs::progress::bar(opts.progress, timing.ticks, "sim");
+    let late_col = PLANT_OFFSET
+        + PLANT_COLUMNS
+            .iter()
+            .position(|c| *c == "late_command")
+            .unwrap_or(0);
+    let mut late: Vec<u64> = Vec::new();
     let t0 = Instant::now();
     for k in 0..timing.ticks {
         sim.step(timing.period_ns, &mut row);
+        if row[late_col] == 1.0 {
+            late.push(k);
+        }
         writer.push(&row)?;
         if k % 10_000 == 0 {
             bar.set(k);
@@ -312,12 +321,7 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
     let trace = writer.finish()?;
     let wall_s = t0.elapsed().as_secs_f64();
     bar.done();
-    let late = if memory_decimate == 1 {
-        trace.data.column("late_command").unwrap_or(&[])
-    } else {
-        &[]
-    };
-    let events = sim.events(&l.scenario, timing.period_ns, late);
+    let events = sim.events(&l.scenario, timing.period_ns, &late);
     Ok(SimRun {
         timing,
         trace,

@@ -15,8 +15,8 @@ pub struct TripInputs<'a> {
     pub scenario: &'a Scenario,
     pub plan: &'a ProcessFaultPlan,
     pub period_ns: u64,
-    /// The trace's `late_command` column (tick-indexed; may be shorter than the run or empty).
-    pub late: &'a [f64],
+    /// The ticks at which the plant held an older command (late), increasing.
+    pub late: &'a [u64],
 }
 
 impl TripInputs<'_> {
@@ -37,9 +37,9 @@ impl TripInputs<'_> {
 
     /// Late commands among the `window` ticks up to `tick`.
     fn late_within(&self, tick: u64, window: u64) -> bool {
-        let hi = (tick as usize + 1).min(self.late.len());
-        let lo = (tick.saturating_sub(window) as usize).min(hi);
-        self.late[lo..hi].contains(&1.0)
+        let lo = tick.saturating_sub(window);
+        let i = self.late.partition_point(|&t| t < lo);
+        self.late.get(i).is_some_and(|&t| t <= tick)
     }
 
     /// The report's event for `trip` (`reason`: the name to print).
