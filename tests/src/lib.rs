@@ -191,6 +191,31 @@ pub fn is_root() -> bool {
     unsafe { libc::geteuid() == 0 }
 }
 
+/// True while process `pid` exists and is not a zombie (exited, not yet reaped counts as gone).
+pub fn pid_alive(pid: i64) -> bool {
+    if pid <= 0 {
+        return false;
+    }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => !s
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Waits (bounded by `timeout`) until process `pid` is gone; panics naming `who` otherwise.
+pub fn wait_gone(pid: i64, who: &str, timeout: std::time::Duration) {
+    let t0 = std::time::Instant::now();
+    while pid_alive(pid) {
+        assert!(
+            t0.elapsed() < timeout,
+            "{who} ({pid}) ended within {timeout:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

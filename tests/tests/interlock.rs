@@ -8,7 +8,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, ChildGuard, TempDir};
+use tests::{release_bin, run_with_timeout, wait_gone, ChildGuard, TempDir};
 
 fn eha() -> Command {
     Command::new(release_bin("eha"))
@@ -17,27 +17,6 @@ fn eha() -> Command {
 fn report(dir: &Path) -> Value {
     let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
     serde_json::from_str(&text).expect("report.json is JSON")
-}
-
-fn pid_alive(pid: i64) -> bool {
-    // A zombie (exited, not yet reaped) counts as gone.
-    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
-        Ok(s) => !s
-            .rsplit_once(')')
-            .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
-        Err(_) => false,
-    }
-}
-
-fn wait_gone(pid: i64, who: &str) {
-    let t0 = Instant::now();
-    while pid_alive(pid) {
-        assert!(
-            t0.elapsed() < Duration::from_secs(15),
-            "{who} ({pid}) ended"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 const KILL: &str = r#"
@@ -203,7 +182,7 @@ fn supervisor_sigkill_makes_both_processes_go_safe_and_exit() {
     use std::os::unix::process::ExitStatusExt;
     assert_eq!(status.signal(), Some(libc::SIGKILL));
     for who in ["plant", "control"] {
-        wait_gone(pids[who].as_i64().unwrap(), who);
+        wait_gone(pids[who].as_i64().unwrap(), who, Duration::from_secs(15));
     }
     let plant_log = std::fs::read_to_string(dir.join("plant.log")).unwrap_or_default();
     assert!(plant_log.contains("supervisor was lost"), "{plant_log}");
@@ -236,7 +215,7 @@ fn plant_sigkill_is_detected_by_the_supervisor_and_the_controller() {
         "{events:?}"
     );
     for who in ["plant", "control"] {
-        wait_gone(pids[who].as_i64().unwrap(), who);
+        wait_gone(pids[who].as_i64().unwrap(), who, Duration::from_secs(15));
     }
 }
 

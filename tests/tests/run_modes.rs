@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, ChildGuard, TempDir};
+use tests::{release_bin, run_with_timeout, wait_gone, ChildGuard, TempDir};
 
 fn eha() -> Command {
     Command::new(release_bin("eha"))
@@ -215,23 +215,6 @@ fn two_concurrent_runs_keep_their_own_data() {
     }
 }
 
-fn pid_alive(pid: i64) -> bool {
-    // SAFETY: signal 0 only checks the pid.
-    pid > 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0 && !is_zombie(pid)
-}
-
-fn is_zombie(pid: i64) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat"))
-        .map(|s| {
-            s.rsplit(')')
-                .next()
-                .unwrap_or("")
-                .trim_start()
-                .starts_with('Z')
-        })
-        .unwrap_or(true)
-}
-
 #[test]
 fn sigint_stops_both_processes_and_leaves_no_rings() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-sigint").unwrap();
@@ -268,15 +251,7 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
     );
     let run_id = pids["run_id"].as_str().unwrap();
     for who in ["plant", "control"] {
-        let pid = pids[who].as_i64().unwrap();
-        let t0 = Instant::now();
-        while pid_alive(pid) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(10),
-                "{who} ({pid}) ended"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_gone(pids[who].as_i64().unwrap(), who, Duration::from_secs(10));
         let ring = Path::new("/dev/shm").join(format!("eha-{run_id}-{who}.ring"));
         assert!(!ring.exists(), "{} removed", ring.display());
     }
@@ -339,15 +314,7 @@ fn a_hung_controller_trips_the_watchdog_and_the_heartbeat_deadline() {
     assert!(has("supervisor", "heartbeat-missed"), "{events:?}");
     assert!(has("plant", "plant-watchdog"), "{events:?}");
     for who in ["plant", "control"] {
-        let pid = pids[who].as_i64().unwrap();
-        let t0 = Instant::now();
-        while pid_alive(pid) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(10),
-                "{who} ({pid}) ended"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_gone(pids[who].as_i64().unwrap(), who, Duration::from_secs(10));
     }
 }
 
@@ -418,15 +385,7 @@ fn a_killed_supervisors_leftovers_are_cleaned_next_time() {
     g.kill();
     // Both real-time processes get their death signal, go safe and exit.
     for who in ["plant", "control"] {
-        let pid = pids[who].as_i64().unwrap();
-        let t0 = Instant::now();
-        while pid_alive(pid) {
-            assert!(
-                t0.elapsed() < Duration::from_secs(10),
-                "{who} ({pid}) ended after the supervisor died"
-            );
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_gone(pids[who].as_i64().unwrap(), who, Duration::from_secs(10));
     }
     let run_id = pids["run_id"].as_str().unwrap();
     let rings: Vec<_> = ["plant", "control"]
