@@ -517,6 +517,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
             memory_decimate: Some(MEMORY_DECIMATE),
             on_loop: Some(&mut on_loop),
             dir: None,
+            quiet: true,
         };
         let r = run_with(&run_args, l, &mut hooks);
         *dir_cell.borrow_mut() = hooks.dir.take();
