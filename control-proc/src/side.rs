@@ -112,7 +112,7 @@ pub const CONTROL_COLUMNS: &[&str] = &[
     "drive_enable",
     "mode_valve_cmd",
     "interlock_seen",
-    "supervisor_latch",
+    "supervisor_latch_applied",
     "reset_applied",
     "controller_fault",
 ];
@@ -160,6 +160,10 @@ pub struct ControlSide {
     standby_at: Option<u64>,
     /// Tick at which the newest reset took effect (the `reset_applied` column).
     reset_at: Option<u64>,
+    /// A reset or a supervisor latch applied since the last recorded row: the next row shows it (a tick
+    /// without a row, skipped, would otherwise lose it, and replay needs every one).
+    reset_pulse: std::cell::Cell<bool>,
+    latch_pulse: std::cell::Cell<bool>,
 }
 
 impl ControlSide {
@@ -195,6 +199,8 @@ impl ControlSide {
             trip: None,
             standby_at: None,
             reset_at: None,
+            reset_pulse: std::cell::Cell::new(false),
+            latch_pulse: std::cell::Cell::new(false),
         })
     }
 
@@ -230,6 +236,7 @@ impl ControlSide {
     pub fn set_interlock(&mut self, _k: u64, latched: bool) {
         if latched {
             self.retrim_pending = true;
+            self.latch_pulse.set(true);
         }
         self.external = latched;
     }
@@ -254,6 +261,7 @@ impl ControlSide {
         self.trip = None;
         self.retrim_pending = true;
         self.reset_at = Some(k);
+        self.reset_pulse.set(true);
         true
     }
 
@@ -397,8 +405,8 @@ impl ControlSide {
             f64::from(u8::from(u.drive_enable)),
             f64::from(u8::from(u.mode_valve_active)),
             f64::from(u8::from(self.standby_at == Some(k))),
-            f64::from(u8::from(self.external)),
-            f64::from(u8::from(self.reset_at == Some(k))),
+            f64::from(u8::from(self.latch_pulse.replace(false))),
+            f64::from(u8::from(self.reset_pulse.replace(false))),
             f64::from(u.fault as u16),
         ];
         out[..vals.len()].copy_from_slice(&vals);
@@ -515,7 +523,11 @@ mod tests {
         let n = CONTROL_COLUMNS.len();
         assert_eq!(
             &CONTROL_COLUMNS[n - 4..n - 1],
-            &["interlock_seen", "supervisor_latch", "reset_applied"]
+            &[
+                "interlock_seen",
+                "supervisor_latch_applied",
+                "reset_applied"
+            ]
         );
     }
 

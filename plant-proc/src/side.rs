@@ -95,6 +95,7 @@ pub const PLANT_COLUMNS: &[&str] = &[
     "plant_latch_reason",
     "plant_trip_now",
     "interlock_external",
+    "plant_latch_applied",
     "plant_reset",
 ];
 
@@ -155,6 +156,8 @@ struct PlantInterlock {
     reset_now: bool,
     /// The reason code of a plant-layer trip recorded at this tick (0: none).
     trip_now: u32,
+    /// The supervisor's latch was applied at this tick.
+    latch_now: bool,
     trips: [Option<Trip>; MAX_TRIPS],
     trip_count: usize,
 }
@@ -189,6 +192,7 @@ impl PlantInterlock {
             received_any: false,
             reset_now: false,
             trip_now: 0,
+            latch_now: false,
             trips: [None; MAX_TRIPS],
             trip_count: 0,
         })
@@ -421,6 +425,7 @@ impl PlantSide {
         let il = &mut self.interlock;
         il.reset_now = false;
         il.trip_now = 0;
+        il.latch_now = false;
         let mut reset = std::mem::take(&mut il.pending_reset);
         while il.reset_ticks.get(il.next_reset).is_some_and(|&t| t <= k) {
             reset |= il.reset_ticks[il.next_reset] == k;
@@ -448,6 +453,7 @@ impl PlantSide {
         }
         if external {
             il.external = true;
+            il.latch_now = true;
         }
         if lost {
             let fault_tick = if il.twins {
@@ -613,6 +619,7 @@ impl PlantSide {
                 .map_or(0.0, |t| f64::from(t.reason.as_u32())),
             f64::from(self.interlock.trip_now),
             f64::from(u8::from(self.interlock.external)),
+            f64::from(u8::from(self.interlock.latch_now)),
             f64::from(u8::from(self.interlock.reset_now)),
         ];
         row[..vals.len()].copy_from_slice(&vals);

@@ -47,18 +47,17 @@ pub struct Merger {
 /// plant layer's trips.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct InterlockSeen {
-    /// Ticks at which `interlock_external` rose (the plant applied the supervisor's latch).
+    /// Ticks at which the plant applied the supervisor's latch (`plant_latch_applied`).
     pub plant_interlock: Vec<u64>,
     /// Ticks at which `plant_reset` was 1 (every reset, the scenario's included).
     pub plant_resets: Vec<u64>,
-    /// Ticks at which `supervisor_latch` rose in the controller's records (skipped rows carry the last).
+    /// Ticks at which the controller's records show the supervisor's latch applied
+    /// (`supervisor_latch_applied`: the first recorded tick at or after it).
     pub control_interlock: Vec<u64>,
     /// Ticks at which the controller's `reset_applied` was 1.
     pub control_resets: Vec<u64>,
     /// (tick, reason code) of every plant-layer trip (`plant_trip_now`).
     pub plant_trips: Vec<(u64, u32)>,
-    external_prev: bool,
-    latch_prev: bool,
 }
 
 /// Column of `name` in a merged row.
@@ -82,10 +81,10 @@ struct InterlockCols {
 impl InterlockCols {
     fn find() -> InterlockCols {
         InterlockCols {
-            external: col("interlock_external"),
+            external: col("plant_latch_applied"),
             plant_reset: col("plant_reset"),
             trip_now: col("plant_trip_now"),
-            latch: col("supervisor_latch"),
+            latch: col("supervisor_latch_applied"),
             reset: col("reset_applied"),
         }
     }
@@ -94,11 +93,9 @@ impl InterlockCols {
 impl InterlockSeen {
     fn push(&mut self, k: u64, row: &[f64], c: &InterlockCols) {
         let at = |i: usize| row.get(i).copied().unwrap_or(0.0);
-        let external = at(c.external) == 1.0;
-        if external && !self.external_prev {
+        if at(c.external) == 1.0 {
             self.plant_interlock.push(k);
         }
-        self.external_prev = external;
         if at(c.plant_reset) == 1.0 {
             self.plant_resets.push(k);
         }
@@ -106,12 +103,8 @@ impl InterlockSeen {
         if code > 0.0 {
             self.plant_trips.push((k, code as u32));
         }
-        let latch = at(c.latch);
-        if !latch.is_nan() {
-            if latch == 1.0 && !self.latch_prev {
-                self.control_interlock.push(k);
-            }
-            self.latch_prev = latch == 1.0;
+        if at(c.latch) == 1.0 {
+            self.control_interlock.push(k);
         }
         if at(c.reset) == 1.0 {
             self.control_resets.push(k);
