@@ -198,9 +198,10 @@ impl Guard {
 
     /// The plant's tick at `now_ns`: its newest status's tick plus the periods since it published it (the
     /// plant's timeline shifts by every stall it re-anchors over, so the anchor alone would run ahead);
-    /// before the first status, from the anchor.
+    /// before the first status of the run, from the anchor.
     pub fn tick_at(&self, now_ns: u64, plant: &StatusV2) -> u64 {
-        if plant.publish_ns == 0 {
+        // A status from before the start (the Ready one) says nothing about the timeline.
+        if plant.publish_ns < self.anchor_ns.max(1) {
             return now_ns.saturating_sub(self.anchor_ns) / self.period_ns;
         }
         plant.tick + now_ns.saturating_sub(plant.publish_ns) / self.period_ns
@@ -208,7 +209,7 @@ impl Guard {
 
     /// Wall-clock time of tick `k` on the plant's timeline as its newest status has it.
     pub fn wall_of(&self, k: u64, plant: &StatusV2) -> u64 {
-        if plant.publish_ns == 0 {
+        if plant.publish_ns < self.anchor_ns.max(1) {
             return self.anchor_ns + k * self.period_ns;
         }
         let ahead = k.saturating_sub(plant.tick) * self.period_ns;
@@ -487,6 +488,32 @@ mod tests {
         g.look(1000 * ms + 1, [Some(&p), Some(&p)], [false; 2], [false; 2]);
         assert_eq!(g.word.latched, 0);
         assert_eq!(g.word.reset_seq, 0);
+    }
+
+    #[test]
+    fn the_timeline_comes_from_the_newest_running_status_not_the_ready_one() {
+        let mut g = Guard::new(
+            &InterlockPolicy::default(),
+            &ProcessFaultPlan::default(),
+            100_000,
+        );
+        let anchor = 1_000_000_000;
+        g.start(anchor);
+        // The Ready status was published 50 ms before the anchor: not the timeline.
+        let ready = StatusV2 {
+            publish_ns: anchor - 50_000_000,
+            ..StatusV2::default()
+        };
+        assert_eq!(g.wall_of(528, &ready), anchor + 528 * 100_000);
+        assert_eq!(g.tick_at(anchor + 52_850_000, &ready), 528);
+        // A running status at tick 1000 published 1.2 ms after its release (a stall shifted it).
+        let running = StatusV2 {
+            tick: 1000,
+            publish_ns: anchor + 101_200_000,
+            ..StatusV2::default()
+        };
+        assert_eq!(g.tick_at(anchor + 101_200_000 + 350_000, &running), 1003);
+        assert_eq!(g.wall_of(1010, &running), anchor + 101_200_000 + 1_000_000);
     }
 
     #[test]
