@@ -216,6 +216,29 @@ pub fn wait_gone(pid: i64, who: &str, timeout: std::time::Duration) {
     }
 }
 
+/// Starts `eha run SCENARIO --out DIR` (release binary, output discarded) and waits, bounded, for its
+/// `pids.json` (written once both processes are ready); returns the guard and the pids.
+pub fn spawn_run(scenario: &str, dir: &Path) -> (ChildGuard, serde_json::Value) {
+    let g = ChildGuard::spawn(
+        Command::new(release_bin("eha"))
+            .args(["run", scenario, "--out"])
+            .arg(dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    )
+    .expect("eha run starts");
+    let t0 = std::time::Instant::now();
+    while !dir.join("pids.json").is_file() {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(60),
+            "the run started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let text = std::fs::read_to_string(dir.join("pids.json")).expect("pids.json readable");
+    (g, serde_json::from_str(&text).expect("pids.json is JSON"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,10 +5,10 @@
 
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, wait_gone, ChildGuard, TempDir};
+use tests::{release_bin, run_with_timeout, spawn_run, wait_gone, TempDir};
 
 fn eha() -> Command {
     Command::new(release_bin("eha"))
@@ -147,25 +147,6 @@ fn an_undeclared_trip_exits_1_with_its_cause() {
         .unwrap()
         .iter()
         .any(|f| f.as_str().unwrap().contains("interlock tripped")));
-}
-
-fn spawn_run(scenario: &str, dir: &Path) -> (ChildGuard, Value) {
-    let g = ChildGuard::spawn(
-        eha()
-            .args(["run", scenario, "--out"])
-            .arg(dir)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
-    )
-    .unwrap();
-    let t0 = Instant::now();
-    while !dir.join("pids.json").is_file() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let pids: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
-    (g, pids)
 }
 
 /// The supervisor kills itself at 0.4 s: both real-time processes go safe and exit; the one who started it

@@ -4,10 +4,10 @@
 
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, wait_gone, ChildGuard, TempDir};
+use tests::{release_bin, run_with_timeout, spawn_run, wait_gone, ChildGuard, TempDir};
 
 fn eha() -> Command {
     Command::new(release_bin("eha"))
@@ -219,23 +219,9 @@ fn two_concurrent_runs_keep_their_own_data() {
 fn sigint_stops_both_processes_and_leaves_no_rings() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-sigint").unwrap();
     let dir = base.path().join("run");
-    let mut g = ChildGuard::spawn(
-        eha()
-            .args(["run", "chirp", "--out"])
-            .arg(&dir)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
-    )
-    .unwrap();
     // Wait (bounded) until the children are up.
-    let t0 = Instant::now();
-    while !dir.join("pids.json").is_file() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let (mut g, pids) = spawn_run("chirp", &dir);
     std::thread::sleep(Duration::from_millis(300));
-    let pids: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
     // SAFETY: SIGINT to our own child, by pid.
     unsafe {
         libc::kill(g.pid() as libc::pid_t, libc::SIGINT);
@@ -267,22 +253,9 @@ fn sigint_stops_both_processes_and_leaves_no_rings() {
 fn a_hung_controller_trips_the_watchdog_and_the_heartbeat_deadline() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-hung").unwrap();
     let dir = base.path().join("run");
-    let mut g = ChildGuard::spawn(
-        eha()
-            .args(["run", "chirp", "--out"])
-            .arg(&dir)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
-    )
-    .unwrap();
-    let t0 = Instant::now();
-    while !dir.join("pids.json").is_file() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // Wait (bounded) until the children are up.
+    let (mut g, pids) = spawn_run("chirp", &dir);
     std::thread::sleep(Duration::from_millis(300));
-    let pids: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
     let control = pids["control"].as_i64().unwrap();
     // SAFETY: SIGSTOP to the run's controller, by pid (the supervisor will SIGKILL it).
     unsafe {
@@ -366,22 +339,9 @@ fn injected_misses_are_counted_where_injected_and_replay_identically() {
 fn a_killed_supervisors_leftovers_are_cleaned_next_time() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-killed").unwrap();
     let dir = base.path().join("run");
-    let mut g = ChildGuard::spawn(
-        eha()
-            .args(["run", "chirp", "--out"])
-            .arg(&dir)
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null()),
-    )
-    .unwrap();
-    let t0 = Instant::now();
-    while !dir.join("pids.json").is_file() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // Wait (bounded) until the children are up.
+    let (mut g, pids) = spawn_run("chirp", &dir);
     std::thread::sleep(Duration::from_millis(300));
-    let pids: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("pids.json")).unwrap()).unwrap();
     g.kill();
     // Both real-time processes get their death signal, go safe and exit.
     for who in ["plant", "control"] {
