@@ -422,6 +422,24 @@ enum Look {
     Lost,
 }
 
+/// What a look at the supervisor asks for at tick `k`: carry on (None), the end of the loop with the
+/// supervisor lost (Some), or a stop (the safe command sent, then the error that ends the run).
+fn act_on(
+    look: Look,
+    side: &ControlSide,
+    ports: &mut Ports,
+    k: u64,
+) -> Result<Option<End>, String> {
+    match look {
+        Look::Carry => Ok(None),
+        Look::Stop => {
+            send_safe(side, ports, k)?;
+            Err(format!("stopped at tick {k}"))
+        }
+        Look::Lost => supervisor_lost(side, ports, k).map(Some),
+    }
+}
+
 /// Real time: the supervisor's word at tick `k` (stop, latch, reset, heartbeat deadline), and the death
 /// signal.
 fn look_at_supervisor(
@@ -552,16 +570,10 @@ fn run_realtime(
         ports.send_due(k)?;
         if k >= next_look || process::stop_requested() {
             next_look = k + STATUS_EVERY_TICKS;
-            match look_at_supervisor(side, ports, &mut watch, parent, k, late_until) {
-                Look::Carry => {}
-                Look::Stop => {
-                    send_safe(side, ports, k)?;
-                    return Err(format!("stopped at tick {k}"));
-                }
-                Look::Lost => {
-                    end = supervisor_lost(side, ports, k)?;
-                    break 'ticks;
-                }
+            let look = look_at_supervisor(side, ports, &mut watch, parent, k, late_until);
+            if let Some(e) = act_on(look, side, ports, k)? {
+                end = e;
+                break 'ticks;
             }
         }
         let mut skipped_before = tick.skipped_before > 0;
@@ -601,16 +613,10 @@ fn run_realtime(
                 break;
             }
             if silent_periods.is_multiple_of(STATUS_EVERY_TICKS as u32) {
-                match look_at_supervisor(side, ports, &mut watch, parent, k, late_until) {
-                    Look::Carry => {}
-                    Look::Stop => {
-                        send_safe(side, ports, k)?;
-                        return Err(format!("stopped at tick {k}"));
-                    }
-                    Look::Lost => {
-                        end = supervisor_lost(side, ports, k)?;
-                        break 'ticks;
-                    }
+                let look = look_at_supervisor(side, ports, &mut watch, parent, k, late_until);
+                if let Some(e) = act_on(look, side, ports, k)? {
+                    end = e;
+                    break 'ticks;
                 }
             }
         }
