@@ -103,6 +103,11 @@ impl RunId {
         format!("{SERVICE_ROOT}/{}/", self.0)
     }
 
+    /// The full service name of event service `event` in this run, e.g. `eha/r42/sample-ready`.
+    pub fn event_name(&self, event: EventChannel) -> String {
+        format!("{SERVICE_ROOT}/{}/{}", self.0, event.suffix())
+    }
+
     /// The full service name of `channel` in this run, e.g. `eha/r42/sensors`.
     pub fn service_name(&self, channel: Channel) -> String {
         format!("{SERVICE_ROOT}/{}/{}", self.0, channel.suffix())
@@ -189,6 +194,58 @@ impl fmt::Display for Channel {
         f.write_str(self.suffix())
     }
 }
+
+/// The event services of a run (DESIGN.md section 3): notifications without payload that release a waiter.
+/// A notification is a hint, never a count: notifications coalesce while one is pending, so the waiter always
+/// looks at the data channel after it wakes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum EventChannel {
+    /// `sample-ready`: plant -> controller, every tick in every two-process mode. The plant notifies it right
+    /// after publishing y_k; the controller, blocked on it, wakes and answers.
+    SampleReady,
+    /// `command-ready`: controller -> plant, lockstep only. The plant's lockstep wait for u_{k-1}.
+    CommandReady,
+}
+
+impl EventChannel {
+    pub const ALL: [EventChannel; 2] = [EventChannel::SampleReady, EventChannel::CommandReady];
+
+    /// The name under the run's prefix.
+    pub const fn suffix(self) -> &'static str {
+        match self {
+            EventChannel::SampleReady => "sample-ready",
+            EventChannel::CommandReady => "command-ready",
+        }
+    }
+}
+
+impl fmt::Display for EventChannel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.suffix())
+    }
+}
+
+/// Quality of service of the event services, the same for both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventSpec {
+    /// One notifier: the one process that publishes the data channel.
+    pub max_notifiers: usize,
+    /// One listener: the one process that waits. A second listener would make `notify` send one datagram
+    /// more per tick, and one that connected late would make the notifier do connection work in its loop.
+    pub max_listeners: usize,
+    /// The two processes, the supervisor's node (which creates the service) and one spare for a tool.
+    pub max_nodes: usize,
+    /// Only event id 0 is used.
+    pub event_id_max: usize,
+}
+
+/// The settings of both event services.
+pub const EVENTS: EventSpec = EventSpec {
+    max_notifiers: 1,
+    max_listeners: 1,
+    max_nodes: 4,
+    event_id_max: 0,
+};
 
 /// Quality of service of one channel, applied identically by every side that opens it (iceoryx2 refuses to
 /// open a service whose settings are weaker than those requested).
@@ -362,6 +419,8 @@ mod tests {
             ]
         );
         assert!(names.iter().all(|n| n.starts_with(&r.service_prefix())));
+        assert_eq!(r.event_name(EventChannel::SampleReady), "eha/r1/sample-ready");
+        assert_eq!(r.event_name(EventChannel::CommandReady), "eha/r1/command-ready");
         let longest = RunId::new(&"x".repeat(RUN_ID_MAX_LEN)).unwrap();
         assert!(longest.service_name(Channel::StatusControl).len() <= 83);
     }

@@ -10,7 +10,11 @@ use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::ServiceListError;
 
-use crate::contract::channels::{Channel, RunIdError};
+use iceoryx2::port::listener::{ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{NotifierCreateError, NotifierNotifyError};
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
+
+use crate::contract::channels::{Channel, EventChannel, RunIdError};
 
 /// Why a channel operation failed.
 #[derive(Debug, thiserror::Error)]
@@ -75,4 +79,43 @@ pub enum IpcError {
     NodeList(NodeListFailure),
     #[error("cannot list the iceoryx2 services: {0:?}")]
     ServiceList(ServiceListError),
+    #[error("cannot open or create the event service `{service}`: {reason:?}")]
+    EventOpen {
+        service: String,
+        reason: EventOpenOrCreateError,
+    },
+    #[error("cannot create a notifier on `{service}`: {reason:?}")]
+    NotifierCreate {
+        service: String,
+        reason: NotifierCreateError,
+    },
+    #[error("cannot create a listener on `{service}`: {reason:?}")]
+    ListenerCreate {
+        service: String,
+        reason: ListenerCreateError,
+    },
+    #[error("event {event}: cannot notify: {reason:?}")]
+    Notify {
+        event: EventChannel,
+        reason: NotifierNotifyError,
+    },
+    #[error("event {event}: cannot drain the listener: {reason:?}")]
+    ListenerWait {
+        event: EventChannel,
+        reason: ListenerWaitError,
+    },
+    #[error("event {event}: ppoll failed (errno {errno})")]
+    Poll { event: EventChannel, errno: i32 },
+    #[error("event {event}: cannot update the connections: {reason:?}")]
+    EventConnect {
+        event: EventChannel,
+        reason: ConnectionFailure,
+    },
+    #[error("event {event}: {wanted} listener expected, {found} connected after {waited_ms} ms")]
+    EventPeersMissing {
+        event: EventChannel,
+        wanted: usize,
+        found: usize,
+        waited_ms: u64,
+    },
 }

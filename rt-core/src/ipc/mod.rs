@@ -6,6 +6,8 @@
 //! - [`publisher`]: [`Publisher`], never blocks (safe overflow), no allocation or syscall of ours on send.
 //! - [`subscriber`]: [`Subscriber`], small queue, copies samples out; [`Subscriber::latest`].
 //! - [`tick`]: [`TickSubscriber`], the lookup of the sample of a given tick ([`TickSubscriber::take_tick`]).
+//! - [`event`]: the event services (`sample-ready`, `command-ready`): [`EventNotifier`] and [`EventListener`],
+//!   which blocks in `ppoll` with a CLOCK_MONOTONIC deadline.
 //! - [`wait`]: bounded spin-then-sleep waiting ([`WaitPolicy`]).
 //! - [`service`]: opening a service with its channel's settings; [`RunServices`] holds a run's six services.
 //! - [`cleanup`]: [`cleanup_stale`] (resources of dead nodes), [`list_run_services`], [`list_nodes`].
@@ -27,6 +29,7 @@
 
 pub mod cleanup;
 pub mod error;
+pub mod event;
 pub mod node;
 pub mod publisher;
 pub mod service;
@@ -39,6 +42,7 @@ pub use cleanup::{
     Liveness, NodeInfo,
 };
 pub use error::IpcError;
+pub use event::{open_event_service, EventListener, EventNotifier, Woken};
 pub use node::{Role, RunNode};
 pub use publisher::Publisher;
 pub use service::{open_service, RunServices};

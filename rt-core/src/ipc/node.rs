@@ -9,11 +9,12 @@ use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::prelude::{ipc, LogLevel, NodeName, SignalHandlingMode};
 
 use super::error::IpcError;
+use super::event::{open_event_service, EventListener, EventNotifier};
 use super::publisher::Publisher;
 use super::service::open_service;
 use super::subscriber::Subscriber;
 use super::tick::TickSubscriber;
-use crate::contract::channels::{Channel, RunId};
+use crate::contract::channels::{Channel, EventChannel, RunId};
 use crate::contract::payloads::{Payload, Ticked};
 
 /// Sets iceoryx2's log level to `Error` unless the `IOX2_LOG_LEVEL` variable says otherwise. At iceoryx2's
@@ -122,5 +123,17 @@ impl RunNode {
         channel: Channel,
     ) -> Result<TickSubscriber<T>, IpcError> {
         Ok(TickSubscriber::new(self.subscriber(channel)?))
+    }
+
+    /// The notifier of event service `event` (connect it with [`EventNotifier::connect`] before the loop).
+    pub fn notifier(&self, event: EventChannel) -> Result<EventNotifier, IpcError> {
+        let service = open_event_service(&self.node, &self.run, event)?;
+        EventNotifier::create(service, event, &self.run)
+    }
+
+    /// The listener of event service `event`.
+    pub fn listener(&self, event: EventChannel) -> Result<EventListener, IpcError> {
+        let service = open_event_service(&self.node, &self.run, event)?;
+        EventListener::create(&service, event, &self.run)
     }
 }

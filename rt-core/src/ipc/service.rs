@@ -6,8 +6,9 @@ use iceoryx2::prelude::{ipc, ServiceName};
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use super::error::IpcError;
+use super::event::{open_event_service, EventService};
 use super::node::RunNode;
-use crate::contract::channels::{Channel, RunId};
+use crate::contract::channels::{Channel, EventChannel, RunId};
 use crate::contract::payloads::{
     CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2,
 };
@@ -65,6 +66,8 @@ pub struct RunServices {
     pub status_control: Service<StatusV2>,
     pub interlock: Service<InterlockV1>,
     pub telemetry: Service<TelemetryV2>,
+    pub sample_ready: EventService,
+    pub command_ready: EventService,
 }
 
 impl std::fmt::Debug for RunServices {
@@ -74,7 +77,7 @@ impl std::fmt::Debug for RunServices {
 }
 
 impl RunServices {
-    /// Opens or creates the six services of the node's run.
+    /// Opens or creates the six publish-subscribe and the two event services of the node's run.
     pub fn create(node: &RunNode) -> Result<RunServices, IpcError> {
         let (n, r) = (node.node(), node.run());
         Ok(RunServices {
@@ -84,6 +87,8 @@ impl RunServices {
             status_control: open_service(n, r, Channel::StatusControl)?,
             interlock: open_service(n, r, Channel::Interlock)?,
             telemetry: open_service(n, r, Channel::Telemetry)?,
+            sample_ready: open_event_service(n, r, EventChannel::SampleReady)?,
+            command_ready: open_event_service(n, r, EventChannel::CommandReady)?,
         })
     }
 }
