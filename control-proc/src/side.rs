@@ -26,7 +26,7 @@
 
 use rt_core::contract::interlock::InterlockPolicy;
 use rt_core::contract::params::EhaParams;
-use rt_core::contract::payloads::{plant_flags, CommandsV1, SensorsV1};
+use rt_core::contract::payloads::{plant_flags, CommandsV2, SensorsV1};
 use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
 use rt_core::contract::scenario::{PositionFeedback as ScenarioFeedback, Scenario};
 
@@ -434,10 +434,12 @@ pub fn sensor_input_from_payload(s: &SensorsV1, p_atm_pa: f64) -> SensorInput {
 }
 
 /// u_k as it travels on the `commands` channel.
-pub fn commands_payload(u: &CommandOutput, publish_ns: u64, flags: u32) -> CommandsV1 {
-    CommandsV1 {
+pub fn commands_payload(u: &CommandOutput, publish_ns: u64, flags: u32) -> CommandsV2 {
+    CommandsV2 {
         tick: u.tick,
         publish_ns,
+        // The real-time controller sets its compute start; elsewhere start and end are one instant.
+        compute_start_ns: publish_ns,
         ka: u.ka,
         kb: u.kb,
         kc: u.kc,

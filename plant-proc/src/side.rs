@@ -661,7 +661,7 @@ pub fn sensors_payload(
 }
 
 /// The command the plant applies, from the `commands` channel.
-pub fn command_from_payload(c: &rt_core::contract::payloads::CommandsV1) -> Command {
+pub fn command_from_payload(c: &rt_core::contract::payloads::CommandsV2) -> Command {
     Command {
         tick: c.tick,
         ka: c.ka,

@@ -437,3 +437,43 @@ fn coalesced_notifications_answer_the_newest() {
     assert_eq!(seen.answers[5], (6, 1, Outcome::OnTime));
     assert_eq!((c.skips, c.answered), (1, 19));
 }
+
+#[test]
+fn a_freeze_during_a_wait_for_a_look_is_the_followers_own_too() {
+    let clock = LogicalClock::new(ANCHOR);
+    let mut s = Script::new(&clock);
+    s.leader(0..10, 0);
+    // Looks every 5 T: after y_9 the follower waits for the look at 10 T (before its stale deadline at
+    // 20 T); the host freezes everyone until 20.5 T, and the leader resumes re-anchored (y_10 at 20.6 T).
+    s.leader(10..30, 10 * T + 4 * T / 10);
+    s.frozen
+        .push_back((ANCHOR + 9 * T + PUB + EXEC, 10 * T + T / 2));
+    let cfg = FollowerConfig {
+        look_every_ns: 5 * T,
+        ..config(30)
+    };
+    let (seen, c) = run(&clock, &mut s, cfg, |_| EXEC, |_| {});
+    assert_eq!(seen.silences, vec![]);
+    assert_eq!(c.own_stalls, 1);
+    assert_eq!(seen.answers, on_time(0..30));
+}
+
+#[test]
+fn a_long_compute_is_not_held_against_the_leader() {
+    let clock = LogicalClock::new(ANCHOR);
+    let mut s = Script::new(&clock);
+    s.leader(0..10, 0);
+    // Tick 9 computes (or is frozen computing) for 12 periods; the leader below it could not run and
+    // resumes re-anchored just after.
+    s.leader(10..30, 12 * T);
+    let (seen, c) = run(
+        &clock,
+        &mut s,
+        config(30),
+        |k| if k == 9 { 12 * T } else { EXEC },
+        |_| {},
+    );
+    assert_eq!(seen.silences, vec![]);
+    assert_eq!(c.overruns, 1);
+    assert_eq!(seen.answers.len(), 30);
+}

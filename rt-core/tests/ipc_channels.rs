@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use ipc_common::{run_id, TEN_S_NS};
 use rt_core::contract::channels::Channel;
-use rt_core::contract::payloads::{InterlockV1, SensorsV1, StatusV2};
+use rt_core::contract::payloads::{InterlockV1, SensorsV1, StatusV3};
 use rt_core::ipc::{list_run_services, IpcError, Role, RunNode, RunServices};
 
 fn sensors(tick: u64) -> SensorsV1 {
@@ -134,16 +134,16 @@ fn real_time_channels_admit_only_the_subscribers_known_at_start() {
     let node = RunNode::open(&run, Role::Tool).unwrap();
     let max = Channel::StatusPlant.spec().max_subscribers;
     let _kept: Vec<_> = (0..max)
-        .map(|_| node.subscriber::<StatusV2>(Channel::StatusPlant).unwrap())
+        .map(|_| node.subscriber::<StatusV3>(Channel::StatusPlant).unwrap())
         .collect();
-    match node.subscriber::<StatusV2>(Channel::StatusPlant) {
+    match node.subscriber::<StatusV3>(Channel::StatusPlant) {
         Err(IpcError::SubscriberCreate { .. }) => {}
         other => panic!("a subscriber beyond the limit of {max} was admitted: {other:?}"),
     }
     // Single publisher.
-    let _p = node.publisher::<StatusV2>(Channel::StatusPlant).unwrap();
+    let _p = node.publisher::<StatusV3>(Channel::StatusPlant).unwrap();
     assert!(matches!(
-        node.publisher::<StatusV2>(Channel::StatusPlant),
+        node.publisher::<StatusV3>(Channel::StatusPlant),
         Err(IpcError::PublisherCreate { .. })
     ));
 }
@@ -152,13 +152,13 @@ fn real_time_channels_admit_only_the_subscribers_known_at_start() {
 fn a_channel_refuses_the_wrong_payload_type() {
     let run = run_id("mismatch");
     let node = RunNode::open(&run, Role::Tool).unwrap();
-    match node.publisher::<StatusV2>(Channel::Sensors) {
+    match node.publisher::<StatusV3>(Channel::Sensors) {
         Err(IpcError::PayloadMismatch {
             expected,
             requested,
             ..
         }) => {
-            assert_eq!((expected, requested), ("eha::SensorsV1", "eha::StatusV2"));
+            assert_eq!((expected, requested), ("eha::SensorsV1", "eha::StatusV3"));
         }
         other => panic!("expected a payload mismatch, got {other:?}"),
     }

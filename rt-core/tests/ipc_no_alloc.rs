@@ -9,7 +9,7 @@ use iceoryx2::prelude::*;
 use ipc_common::run_id;
 use latency::alloc::{counting_active, thread_allocs, CountingAlloc};
 use rt_core::contract::channels::Channel;
-use rt_core::contract::payloads::{CommandsV1, InterlockV1, SensorsV1};
+use rt_core::contract::payloads::{CommandsV2, InterlockV1, SensorsV1};
 use rt_core::ipc::{Role, RunNode};
 
 #[global_allocator]
@@ -28,9 +28,9 @@ fn send_and_receive_allocate_nothing_beyond_iceoryx2s_loan() {
     let mut sensors_sub = node.tick_subscriber::<SensorsV1>(Channel::Sensors).unwrap();
     let mut sensors_pub = node.publisher::<SensorsV1>(Channel::Sensors).unwrap();
     let mut commands_sub = node
-        .tick_subscriber::<CommandsV1>(Channel::Commands)
+        .tick_subscriber::<CommandsV2>(Channel::Commands)
         .unwrap();
-    let mut commands_pub = node.publisher::<CommandsV1>(Channel::Commands).unwrap();
+    let mut commands_pub = node.publisher::<CommandsV2>(Channel::Commands).unwrap();
     let mut il_sub = node.subscriber::<InterlockV1>(Channel::Interlock).unwrap();
     let mut il_pub = node.publisher::<InterlockV1>(Channel::Interlock).unwrap();
 
@@ -54,7 +54,7 @@ fn send_and_receive_allocate_nothing_beyond_iceoryx2s_loan() {
             })
             .unwrap();
         commands_pub
-            .send(&CommandsV1 {
+            .send(&CommandsV2 {
                 tick: k,
                 ..Default::default()
             })
@@ -97,7 +97,7 @@ fn send_and_receive_allocate_nothing_beyond_iceoryx2s_loan() {
             })
             .unwrap();
         commands_pub
-            .send(&CommandsV1 {
+            .send(&CommandsV2 {
                 tick: k,
                 ..Default::default()
             })

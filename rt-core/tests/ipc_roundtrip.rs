@@ -6,7 +6,7 @@ mod ipc_common;
 use ipc_common::{bytes, patterned, receive_within_10s, run_id, TEN_S_NS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::payloads::{
-    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2,
+    CommandsV2, InterlockV1, Payload, SensorsV1, StatusV3, TelemetryV2,
 };
 use rt_core::ipc::{Role, RunNode};
 
@@ -61,9 +61,9 @@ fn round_trip<T: Payload>(run: &RunId, channel: Channel) {
 fn every_payload_type_arrives_intact() {
     let run = run_id("roundtrip");
     round_trip::<SensorsV1>(&run, Channel::Sensors);
-    round_trip::<CommandsV1>(&run, Channel::Commands);
-    round_trip::<StatusV2>(&run, Channel::StatusPlant);
-    round_trip::<StatusV2>(&run, Channel::StatusControl);
+    round_trip::<CommandsV2>(&run, Channel::Commands);
+    round_trip::<StatusV3>(&run, Channel::StatusPlant);
+    round_trip::<StatusV3>(&run, Channel::StatusControl);
     round_trip::<InterlockV1>(&run, Channel::Interlock);
     round_trip::<TelemetryV2>(&run, Channel::Telemetry);
 }

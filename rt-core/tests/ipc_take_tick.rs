@@ -5,22 +5,22 @@ mod ipc_common;
 
 use ipc_common::run_id;
 use rt_core::contract::channels::Channel;
-use rt_core::contract::payloads::CommandsV1;
+use rt_core::contract::payloads::CommandsV2;
 use rt_core::ipc::{Publisher, Role, RunNode, TickSubscriber, WaitPolicy};
 
-fn cmd(tick: u64) -> CommandsV1 {
-    CommandsV1 {
+fn cmd(tick: u64) -> CommandsV2 {
+    CommandsV2 {
         tick,
         ka: tick as f64 * 0.01,
         ..Default::default()
     }
 }
 
-fn pair(node: &RunNode) -> (Publisher<CommandsV1>, TickSubscriber<CommandsV1>) {
+fn pair(node: &RunNode) -> (Publisher<CommandsV2>, TickSubscriber<CommandsV2>) {
     let sub = node
-        .tick_subscriber::<CommandsV1>(Channel::Commands)
+        .tick_subscriber::<CommandsV2>(Channel::Commands)
         .unwrap();
-    let publisher = node.publisher::<CommandsV1>(Channel::Commands).unwrap();
+    let publisher = node.publisher::<CommandsV2>(Channel::Commands).unwrap();
     (publisher, sub)
 }
 

@@ -2,31 +2,38 @@
 //!
 //! Reads top to bottom: arguments, the plant, real-time setup, channels, start, loop, drain and exit. Each
 //! tick k: publish y_k at the release, look up u_{k-1}, apply it (or hold the newest older and count a late
-//! command), integrate [t_k, t_{k+1}), write the record. Real time paces it with the executor (re-anchor on
-//! a host stall by default); lockstep waits for each command with a bounded timeout.
+//! command), integrate [t_k, t_{k+1}), write the record. After publishing y_k it notifies `sample-ready`,
+//! which releases the controller (above it on its CPU in real time: it preempts the plant there and then).
+//! Real time paces it with the executor, the leader's loop (re-anchor on a host stall by default); a wake a
+//! period or more late while the controller was still computing past the release is the controller's
+//! overrun (`peer_overrun_stalls`), not a host stall. Lockstep waits for each command, a short spin then a
+//! block on `command-ready`, with a bounded timeout.
 
 use latency::LatencyHist;
 use plant_proc::side::{command_from_payload, sensors_payload, PlantSide, PLANT_COLUMNS};
-use rt_core::contract::channels::{Channel, RunId};
+use rt_core::contract::channels::{Channel, EventChannel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    CommandsV1, InterlockV1, ProcessRole, ProcessState, SensorsV1, StatusV2, SupervisorCommand,
+    CommandsV2, ProcessRole, ProcessState, SensorsV1, SupervisorCommand,
 };
 use rt_core::contract::run_config::{RunConfig, RunMode};
 use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
-use rt_core::exec::executor::{ExecConfig, Executor};
-use rt_core::ipc::{Publisher, Role, RunNode, Subscriber, TickSubscriber, WaitPolicy};
-use rt_core::process::{self, SupervisorWatch};
+use rt_core::exec::executor::{ExecConfig, Executor, Tick, TickKind};
+use rt_core::exec::schedule::stall_caused_by_peer;
+use rt_core::ipc::{
+    EventListener, EventNotifier, IpcError, Publisher, Role, RunNode, TickSubscriber, TickWait,
+};
+use rt_core::process::{self, StatusOut, SupervisorWatch, WatchDecision};
 use rt_core::shm_ring::RingWriter;
 
 /// Histograms resolve up to 10 s; longer values are clamped and counted.
 const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// Status every 10th tick: 1 kHz at 10 kHz.
 const STATUS_EVERY_TICKS: u64 = 10;
-/// Lockstep: spin this long for the peer's command before sleeping (normal priority, own CPU).
+/// Lockstep: poll for the peer's command this long before blocking on its notification (normal priority,
+/// a CPU of its own).
 const LOCKSTEP_SPIN_NS: u64 = 50_000;
-const LOCKSTEP_SLEEP_STEP_NS: u64 = 10_000;
 /// Commands the lockstep plant keeps by tick (the twin of a delayed command: at most 100 ticks, plus one).
 const SENT_RING: usize = 128;
 /// Row: the tick, then the plant's trace columns.
@@ -37,14 +44,7 @@ const ROW_LEN: usize = 1 + PLANT_COLUMNS.len();
 static ALLOC: latency::alloc::CountingAlloc = latency::alloc::CountingAlloc;
 
 fn main() {
-    let code = match run() {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("eha-plant: error: {e}");
-            3
-        }
-    };
-    std::process::exit(code);
+    process::exit("eha-plant", run())
 }
 
 fn run() -> Result<(), String> {
@@ -57,39 +57,32 @@ fn run() -> Result<(), String> {
 
     process::setup_thread(cfg.mode, &cfg.plant, "eha-plant");
 
+    let e = |e: IpcError| e.to_string();
     let run_id = RunId::new(&cfg.run_id).map_err(|e| e.to_string())?;
-    let node = RunNode::open(&run_id, Role::Plant).map_err(|e| e.to_string())?;
+    let node = RunNode::open(&run_id, Role::Plant).map_err(e)?;
     let mut ports = Ports {
-        sensors: node
-            .publisher::<SensorsV1>(Channel::Sensors)
-            .map_err(|e| e.to_string())?,
-        commands: node
-            .tick_subscriber::<CommandsV1>(Channel::Commands)
-            .map_err(|e| e.to_string())?,
-        status: node
-            .publisher::<StatusV2>(Channel::StatusPlant)
-            .map_err(|e| e.to_string())?,
-        interlock: node
-            .subscriber::<InterlockV1>(Channel::Interlock)
-            .map_err(|e| e.to_string())?,
-        ring: RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN)
-            .map_err(|e| e.to_string())?,
-        status_msg: StatusV2 {
-            process_id: std::process::id(),
-            role: ProcessRole::Plant.as_u32(),
-            ..StatusV2::default()
+        sensors: node.publisher(Channel::Sensors).map_err(e)?,
+        // Releases the controller after every sample.
+        sample_ready: node.notifier(EventChannel::SampleReady).map_err(e)?,
+        commands: node.tick_subscriber(Channel::Commands).map_err(e)?,
+        // Lockstep only: the wait for u_{k-1}.
+        command_ready: match cfg.mode {
+            RunMode::Lockstep => Some(node.listener(EventChannel::CommandReady).map_err(e)?),
+            RunMode::Realtime => None,
         },
+        status: StatusOut::new(
+            node.publisher(Channel::StatusPlant).map_err(e)?,
+            node.subscriber(Channel::Interlock).map_err(e)?,
+            RingWriter::open(std::path::Path::new(&cfg.plant_ring), ROW_LEN)
+                .map_err(|e| e.to_string())?,
+            ProcessRole::Plant,
+        ),
         safe: false,
-        word: None,
-        allocs0: 0,
-        ipc_allocs: 0,
-        ipc_sends: 0,
-        loop_ended: false,
     };
 
-    connect_peers(&ports, cfg.start_timeout_ns)?;
-    ports.publish_status(ProcessState::Ready, 0)?;
-    let anchor = process::wait_for_start(&mut ports.interlock, cfg.start_timeout_ns)?;
+    ports.connect(cfg.start_timeout_ns).map_err(e)?;
+    ports.status.publish(ProcessState::Ready, 0).map_err(e)?;
+    let anchor = ports.status.wait_for_start(cfg.start_timeout_ns)?;
     let outcome = match cfg.mode {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
@@ -99,90 +92,47 @@ fn run() -> Result<(), String> {
     } else {
         ProcessState::Fault
     };
-    let last = ports.status_msg.tick;
-    ports.publish_status(final_state, last)?;
-    ports.ring.close();
+    let last = ports.status.msg.tick;
+    ports.status.publish(final_state, last).map_err(e)?;
+    let Ports { status, .. } = ports;
+    status.ring.close();
     outcome
 }
 
-/// The channels, the record ring and the status being published.
+/// The channels, the status, the record ring.
 struct Ports {
     sensors: Publisher<SensorsV1>,
-    commands: TickSubscriber<CommandsV1>,
-    status: Publisher<StatusV2>,
-    interlock: Subscriber<InterlockV1>,
-    ring: RingWriter,
-    status_msg: StatusV2,
+    sample_ready: EventNotifier,
+    commands: TickSubscriber<CommandsV2>,
+    command_ready: Option<EventListener>,
+    status: StatusOut,
     /// The plant is in the safe state (the newest tick).
     safe: bool,
-    /// The newest supervisor word received.
-    word: Option<InterlockV1>,
-    /// The loop thread's allocation count when the loop started.
-    allocs0: u64,
-    /// Allocations made inside iceoryx2 sends (counted apart from project code), and the sends.
-    ipc_allocs: u64,
-    ipc_sends: u64,
-    /// The loop has ended: `loop_allocs` keeps its count at the loop's end (the exit path allocates).
-    loop_ended: bool,
 }
 
 impl Ports {
+    /// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens
+    /// in the loop.
+    fn connect(&self, timeout_ns: u64) -> Result<(), IpcError> {
+        self.sensors.wait_for_subscribers(1, timeout_ns)?;
+        self.sample_ready.connect(timeout_ns)?;
+        self.commands.subscriber().wait_for_publisher(timeout_ns)?;
+        self.status.connect(timeout_ns)
+    }
+
+    /// Publishes the status; Running is reported as Safe while the plant is in its safe state.
     fn publish_status(&mut self, state: ProcessState, tick: u64) -> Result<(), String> {
-        let s = &mut self.status_msg;
-        s.heartbeat += 1;
-        s.tick = tick;
-        s.state = if state == ProcessState::Running && self.safe {
-            ProcessState::Safe.as_u32()
+        let state = if state == ProcessState::Running && self.safe {
+            ProcessState::Safe
         } else {
-            state.as_u32()
+            state
         };
-        s.records_written = self.ring.written();
-        s.records_dropped = self.ring.dropped();
-        s.publish_ns = MonotonicClock.now_ns();
-        if !self.loop_ended {
-            s.loop_allocs = latency::alloc::thread_allocs()
-                .saturating_sub(self.allocs0)
-                .saturating_sub(self.ipc_allocs);
-        }
-        let (r, n) = latency::alloc::count_thread_allocs(|| self.status.send(s));
-        self.ipc_allocs += n;
-        self.ipc_sends += 1;
-        r.map(|_| ()).map_err(|e| e.to_string())
+        self.status.publish(state, tick).map_err(|e| e.to_string())
     }
 
-    /// Receives the supervisor's newest word (kept: the channel is a state channel).
-    fn refresh_word(&mut self) -> Option<&InterlockV1> {
-        if let Ok(Some(w)) = self.interlock.latest() {
-            self.word = Some(w);
-        }
-        self.word.as_ref()
-    }
-    /// The supervisor's newest command word (Stop ends the run early).
     fn supervisor_says_stop(&mut self) -> bool {
-        matches!(self.refresh_word(), Some(m) if m.command == SupervisorCommand::Stop.as_u32())
+        matches!(self.status.word(), Some(w) if w.command == SupervisorCommand::Stop.as_u32())
     }
-}
-
-/// Connects to every peer before Ready, so no connection (and no mapping of a peer's segment) happens in
-/// the loop.
-fn connect_peers(ports: &Ports, timeout_ns: u64) -> Result<(), String> {
-    ports
-        .sensors
-        .wait_for_subscribers(1, timeout_ns)
-        .map_err(|e| e.to_string())?;
-    ports
-        .status
-        .wait_for_subscribers(1, timeout_ns)
-        .map_err(|e| e.to_string())?;
-    ports
-        .commands
-        .subscriber()
-        .wait_for_publisher(timeout_ns)
-        .map_err(|e| e.to_string())?;
-    ports
-        .interlock
-        .wait_for_publisher(timeout_ns)
-        .map_err(|e| e.to_string())
 }
 
 fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
@@ -198,21 +148,20 @@ fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
     })
 }
 
-/// Waits (bounded) for the supervisor's Run with the common anchor.
 /// One tick of the plant, the same in both modes: y_k out, the newest command in, integrate, record.
 #[inline]
 fn plant_tick(
     side: &mut PlantSide,
     ports: &mut Ports,
     k: u64,
-    cmd: Option<&CommandsV1>,
+    cmd: Option<&CommandsV2>,
     row: &mut [f64; ROW_LEN],
-) -> Result<(), String> {
+) {
     let cmd = cmd.map(command_from_payload);
     row[0] = k as f64;
     side.step(k, cmd.as_ref(), &mut row[1..]);
-    ports.ring.push(row);
-    let s = &mut ports.status_msg;
+    ports.status.ring.push(row);
+    let s = &mut ports.status.msg;
     let (reason, fault, trip) = side.own_trip().map_or((0, 0, 0), |t| {
         (t.reason.as_u32(), t.fault_tick, t.trip_tick)
     });
@@ -220,9 +169,9 @@ fn plant_tick(
     s.fault_tick = fault;
     s.trip_tick = trip;
     ports.safe = side.is_safe(k);
-    Ok(())
 }
 
+/// y_k out, then the controller released (`sample-ready`), unless the scenario drops y_k.
 fn publish_sample(
     side: &PlantSide,
     ports: &mut Ports,
@@ -234,21 +183,22 @@ fn publish_sample(
         return Ok(());
     }
     let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);
-    let (r, n) = latency::alloc::count_thread_allocs(|| ports.sensors.send(&y));
-    ports.ipc_allocs += n;
-    ports.ipc_sends += 1;
-    r.map(|_| ()).map_err(|e| e.to_string())
+    let sensors = &mut ports.sensors;
+    ports
+        .status
+        .counted(|| sensors.send(&y))
+        .map_err(|e| e.to_string())?;
+    let ready = &mut ports.sample_ready;
+    ports
+        .status
+        .counted(|| ready.notify())
+        .map_err(|e| e.to_string())
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Result<(), String> {
-    let policy = WaitPolicy::spin_then_sleep(
-        LOCKSTEP_SPIN_NS,
-        LOCKSTEP_SLEEP_STEP_NS,
-        cfg.lockstep_timeout_ns,
-    );
     let mut row = [0.0; ROW_LEN];
     // Commands received, by tick: the twin of a delayed command applies it ticks after it came.
-    let mut received: [Option<CommandsV1>; SENT_RING] = [None; SENT_RING];
+    let mut received: [Option<CommandsV2>; SENT_RING] = [None; SENT_RING];
     for k in 0..cfg.ticks {
         if process::stop_requested()
             || (k % STATUS_EVERY_TICKS == 0 && ports.supervisor_says_stop())
@@ -259,32 +209,44 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
         // The controller answers y_{k-1} unless its twin says it does not: wait for that answer, then apply
         // the newest command whose twin arrival has come (u_{k-1} in a nominal run).
         if k > 0 && side.plan().controller_answers(k - 1) && !side.plan().sample_lost(k - 1) {
-            let (lookup, _) = ports
-                .commands
-                .wait_tick(k - 1, &policy)
-                .map_err(|e| e.to_string())?;
-            match lookup.found {
-                Some(c) => received[c.tick as usize % SENT_RING] = Some(c),
-                None => {
-                    return Err(format!(
-                        "lockstep: command u_{} did not arrive within {} ms",
-                        k - 1,
-                        cfg.lockstep_timeout_ns / 1_000_000
-                    ))
-                }
-            }
+            let c = wait_command(cfg, ports, k - 1)?;
+            received[c.tick as usize % SENT_RING] = Some(c);
         }
         let cmd = side
             .plan()
             .newest_arrived(k)
             .and_then(|j| received[j as usize % SENT_RING].filter(|c| c.tick == j));
-        plant_tick(side, ports, k, cmd.as_ref(), &mut row)?;
-        ports.status_msg.late_commands = side.late_commands();
+        plant_tick(side, ports, k, cmd.as_ref(), &mut row);
+        ports.status.msg.late_commands = side.late_commands();
         if k % STATUS_EVERY_TICKS == 0 {
             ports.publish_status(ProcessState::Running, k)?;
         }
     }
     Ok(())
+}
+
+/// Lockstep: u_j, waited for by a short spin then on `command-ready`, for at most the lockstep timeout.
+fn wait_command(cfg: &RunConfig, ports: &mut Ports, j: u64) -> Result<CommandsV2, String> {
+    let Some(ready) = ports.command_ready.as_mut() else {
+        return Err("lockstep without its command-ready listener".into());
+    };
+    loop {
+        match ports
+            .commands
+            .wait_tick_notified(j, ready, LOCKSTEP_SPIN_NS, cfg.lockstep_timeout_ns)
+            .map_err(|e| e.to_string())?
+        {
+            TickWait::Found(c) => return Ok(c),
+            TickWait::Interrupted if !process::stop_requested() => {}
+            TickWait::Interrupted => return Err(format!("stopped at tick {}", j + 1)),
+            TickWait::TimedOut => {
+                return Err(format!(
+                    "lockstep: command u_{j} did not arrive within {} ms",
+                    cfg.lockstep_timeout_ns / 1_000_000
+                ))
+            }
+        }
+    }
 }
 
 fn run_realtime(
@@ -303,25 +265,20 @@ fn run_realtime(
     let mut exec = Executor::new(MonotonicClock, exec_cfg).map_err(|e| e.to_string())?;
     exec.start(anchor, 0, Some(cfg.ticks));
     let mut row = [0.0; ROW_LEN];
-    let mut newest: Option<CommandsV1> = None;
-    let mut wake_max = 0u64;
+    let mut newest: Option<CommandsV2> = None;
     // Preallocated: recording allocates nothing.
     let mut age = LatencyHist::new(HIST_HIGHEST_NS);
     let mut round_trip = LatencyHist::new(HIST_HIGHEST_NS);
     let mut prev_release = 0u64;
+    let mut peer = PeerStalls::default();
     let start_wall = std::time::SystemTime::now();
     let start_mono = MonotonicClock.now_ns();
-    let parent = process::parent_pid();
     let deadline_ns = u64::from(side.policy().supervisor_deadline_ms) * 1_000_000;
-    let mut watch = SupervisorWatch::new(deadline_ns, start_mono);
+    let mut watch = SupervisorWatch::new(deadline_ns, start_mono, process::parent_pid());
     let mut late_until = 0u64;
-    let mut miss_run = 0u64;
     let mut leaving: Option<u64> = None;
-    ports.allocs0 = latency::alloc::thread_allocs();
-    ports.ipc_allocs = 0;
-    ports.ipc_sends = 0;
+    ports.status.start_loop();
     while let Some(tick) = exec.next_tick() {
-        wake_max = wake_max.max(tick.wake_latency_ns);
         let k = tick.index;
         if tick.wake_latency_ns >= cfg.period_ns {
             late_until = MonotonicClock.now_ns();
@@ -333,32 +290,25 @@ fn run_realtime(
                 "the supervisor was lost: safe state from tick {left}, exited"
             ));
         }
-        if process::stop_requested() {
-            if process::parent_died() || process::parent_pid() != parent {
-                // The death signal: the supervisor died. Go safe at this tick, record it, then exit.
-                side.supervisor_lost();
-                leaving = Some(k);
-            } else {
-                side.command_safe();
-                return Err(format!("stopped at tick {k}"));
-            }
-        } else if k % STATUS_EVERY_TICKS == 0 {
-            let w = ports.refresh_word().copied();
-            let ev = watch.observe(w.as_ref(), MonotonicClock.now_ns(), late_until);
-            if ev.stop {
-                side.command_safe();
-                return Err(format!("stopped at tick {k}"));
-            }
-            if ev.reset {
-                side.reset_interlock();
-                ports.status_msg.reset_seq_seen = watch.reset_seq() as u32;
-            }
-            if ev.latched {
-                side.apply_supervisor_interlock();
-            }
-            if ev.lost {
-                side.supervisor_lost();
-                leaving = Some(k);
+        if k % STATUS_EVERY_TICKS == 0 || process::stop_requested() {
+            let now = MonotonicClock.now_ns();
+            match watch.look(ports.status.word(), now, late_until) {
+                WatchDecision::CarryOn => {}
+                WatchDecision::Latch => side.apply_supervisor_interlock(),
+                WatchDecision::Reset => reset(side, ports, &watch),
+                WatchDecision::ResetThenLatch => {
+                    reset(side, ports, &watch);
+                    side.apply_supervisor_interlock();
+                }
+                WatchDecision::Stop => {
+                    side.command_safe();
+                    return Err(format!("stopped at tick {k}"));
+                }
+                // Go safe at this tick, record it, then exit.
+                WatchDecision::SupervisorLost => {
+                    side.supervisor_lost();
+                    leaving = Some(k);
+                }
             }
         }
         // The release of tick k as the timeline has it now (after a re-anchor: the wake).
@@ -378,40 +328,22 @@ fn run_realtime(
                 round_trip.record(now.saturating_sub(prev_release));
             }
         }
-        plant_tick(side, ports, k, newest.as_ref(), &mut row)?;
+        if tick.kind == TickKind::Stalled {
+            peer.note(&tick, newest.as_ref());
+        }
+        plant_tick(side, ports, k, newest.as_ref(), &mut row);
         prev_release = release;
         if k % STATUS_EVERY_TICKS == 0 {
-            let c = exec.counters();
-            let s = &mut ports.status_msg;
-            s.late_commands = side.late_commands();
-            s.overruns = c.overruns;
-            s.stalls = c.stalls;
-            s.stall_ns_total = c.stall_ns_total;
-            s.wake_latency_ns_max = wake_max;
-            s.wake_latency_ns_last = tick.wake_latency_ns;
-            s.miss_run = miss_run;
-            ports.publish_status(ProcessState::Running, k)?;
+            publish_counters(ports, side, &exec, &peer, &tick)?;
         }
-        let overruns = exec.counters().overruns;
         exec.finish(&tick);
-        if exec.counters().overruns > overruns {
-            miss_run += 1;
-        } else {
-            miss_run = 0;
-        }
     }
-    let c = *exec.counters();
-    let s = &mut ports.status_msg;
-    s.late_commands = side.late_commands();
-    s.overruns = c.overruns;
-    s.stalls = c.stalls;
-    s.stall_ns_total = c.stall_ns_total;
-    s.wake_latency_ns_max = exec.wake_hist().summary().max_ns;
-    s.exec_ns_max = exec.exec_hist().summary().max_ns;
+    fill_counters(ports, side, &exec, &peer);
+    ports.status.msg.exec_ns_max = exec.exec_hist().summary().max_ns;
     let length =
         std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
-    write_alloc_counts(&cfg.run_dir, "plant", ports)?;
-    rt_core::process::write_loop_histograms(
+    ports.status.write_alloc_counts(&cfg.run_dir, "plant")?;
+    process::write_loop_histograms(
         &cfg.run_dir,
         "plant",
         start_wall,
@@ -425,21 +357,63 @@ fn run_realtime(
     )
 }
 
-/// Writes `<who>.allocs.json` in the run directory: the loop thread's allocations by project code and, apart,
-/// those made inside iceoryx2's send (its per-loan allocation, if any), DESIGN.md section 8.
-fn write_alloc_counts(run_dir: &str, who: &str, ports: &mut Ports) -> Result<(), String> {
-    let loop_allocs = latency::alloc::thread_allocs()
-        .saturating_sub(ports.allocs0)
-        .saturating_sub(ports.ipc_allocs);
-    ports.status_msg.loop_allocs = loop_allocs;
-    ports.loop_ended = true;
-    let text = format!(
-        "{{\"counting_active\":{},\"loop_allocs\":{},\"ipc_send_allocs\":{},\"ipc_sends\":{}}}\n",
-        latency::alloc::counting_active(),
-        loop_allocs,
-        ports.ipc_allocs,
-        ports.ipc_sends
-    );
-    let p = std::path::Path::new(run_dir).join(format!("{who}.allocs.json"));
-    std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+/// A reset of the interlock published by the supervisor.
+fn reset(side: &mut PlantSide, ports: &mut Ports, watch: &SupervisorWatch) {
+    side.reset_interlock();
+    ports.status.msg.reset_seq_seen = watch.reset_seq() as u32;
+}
+
+/// The plant's stalls that the controller caused: woken a period or more late while the controller was
+/// still computing past the release (above the plant on its CPU, an overrunning controller freezes it).
+#[derive(Debug, Default)]
+struct PeerStalls {
+    count: u64,
+    ns_total: u64,
+}
+
+impl PeerStalls {
+    fn note(&mut self, tick: &Tick, newest: Option<&CommandsV2>) {
+        if let Some(c) = newest {
+            if stall_caused_by_peer(
+                tick.release_ns,
+                tick.wake_ns,
+                c.compute_start_ns,
+                c.publish_ns,
+            ) {
+                self.count += 1;
+                self.ns_total += tick.wake_latency_ns;
+            }
+        }
+    }
+}
+
+/// The counters into the status: host stalls without those the controller caused.
+fn fill_counters(
+    ports: &mut Ports,
+    side: &PlantSide,
+    exec: &Executor<MonotonicClock>,
+    peer: &PeerStalls,
+) {
+    let c = exec.counters();
+    let s = &mut ports.status.msg;
+    s.late_commands = side.late_commands();
+    s.overruns = c.overruns;
+    s.miss_run = exec.miss_run();
+    s.stalls = c.stalls - peer.count;
+    s.stall_ns_total = c.stall_ns_total - peer.ns_total;
+    s.peer_overrun_stalls = peer.count;
+    s.wake_latency_ns_max = c.wake_latency_ns_max;
+}
+
+/// The status at 1 kHz.
+fn publish_counters(
+    ports: &mut Ports,
+    side: &PlantSide,
+    exec: &Executor<MonotonicClock>,
+    peer: &PeerStalls,
+    tick: &Tick,
+) -> Result<(), String> {
+    fill_counters(ports, side, exec, peer);
+    ports.status.msg.wake_latency_ns_last = tick.wake_latency_ns;
+    ports.publish_status(ProcessState::Running, tick.index)
 }

@@ -12,7 +12,7 @@
 
 use std::fmt;
 
-use super::payloads::{CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2};
+use super::payloads::{CommandsV2, InterlockV1, Payload, SensorsV1, StatusV3, TelemetryV2};
 
 /// First component of every service name of the project.
 pub const SERVICE_ROOT: &str = "eha";
@@ -132,11 +132,11 @@ impl std::str::FromStr for RunId {
 pub enum Channel {
     /// `sensors`: plant -> controller, [`SensorsV1`], 10 kHz.
     Sensors,
-    /// `commands`: controller -> plant, [`CommandsV1`], 10 kHz.
+    /// `commands`: controller -> plant, [`CommandsV2`], 10 kHz.
     Commands,
-    /// `status/plant`: plant -> supervisor, [`StatusV2`], 1 kHz.
+    /// `status/plant`: plant -> supervisor, [`StatusV3`], 1 kHz.
     StatusPlant,
-    /// `status/control`: controller -> supervisor, [`StatusV2`], 1 kHz.
+    /// `status/control`: controller -> supervisor, [`StatusV3`], 1 kHz.
     StatusControl,
     /// `interlock`: supervisor -> all, [`InterlockV1`], on event then 1 kHz.
     Interlock,
@@ -170,8 +170,8 @@ impl Channel {
     pub const fn type_name(self) -> &'static str {
         match self {
             Channel::Sensors => SensorsV1::TYPE_NAME,
-            Channel::Commands => CommandsV1::TYPE_NAME,
-            Channel::StatusPlant | Channel::StatusControl => StatusV2::TYPE_NAME,
+            Channel::Commands => CommandsV2::TYPE_NAME,
+            Channel::StatusPlant | Channel::StatusControl => StatusV3::TYPE_NAME,
             Channel::Interlock => InterlockV1::TYPE_NAME,
             Channel::Telemetry => TelemetryV2::TYPE_NAME,
         }
@@ -419,8 +419,14 @@ mod tests {
             ]
         );
         assert!(names.iter().all(|n| n.starts_with(&r.service_prefix())));
-        assert_eq!(r.event_name(EventChannel::SampleReady), "eha/r1/sample-ready");
-        assert_eq!(r.event_name(EventChannel::CommandReady), "eha/r1/command-ready");
+        assert_eq!(
+            r.event_name(EventChannel::SampleReady),
+            "eha/r1/sample-ready"
+        );
+        assert_eq!(
+            r.event_name(EventChannel::CommandReady),
+            "eha/r1/command-ready"
+        );
         let longest = RunId::new(&"x".repeat(RUN_ID_MAX_LEN)).unwrap();
         assert!(longest.service_name(Channel::StatusControl).len() <= 83);
     }
@@ -454,7 +460,7 @@ mod tests {
         ] {
             assert!(c.spec().max_subscribers <= 2, "{c}");
         }
-        assert_eq!(Channel::StatusPlant.type_name(), "eha::StatusV2");
+        assert_eq!(Channel::StatusPlant.type_name(), "eha::StatusV3");
         assert_eq!(Channel::Telemetry.type_name(), "eha::TelemetryV2");
     }
 }

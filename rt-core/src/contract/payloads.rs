@@ -105,7 +105,7 @@ pub mod plant_flags {
     pub const WATCHDOG_ARMED: u32 = 1 << 14;
 }
 
-/// Bits of [`CommandsV1::flags`]. Unknown bits are reserved (0).
+/// Bits of [`CommandsV2::flags`]. Unknown bits are reserved (0).
 pub mod command_flags {
     /// The controller is in its safe state (drive disabled, mode valve to damping) after a fault it latched.
     pub const SAFE_STATE: u32 = 1 << 0;
@@ -173,12 +173,17 @@ payload! {
     /// Besides the inverter's switching functions and the mode valve, it carries the controller's set points and
     /// internals so that the plant's record holds them.
     #[derive(Default)]
-    type_name = "eha::CommandsV1";
-    pub struct CommandsV1 {
+    type_name = "eha::CommandsV2";
+    pub struct CommandsV2 {
         /// Tick k of the sensor sample this command answers.
         pub tick: u64,
-        /// When the controller wrote the command, just before publishing it, CLOCK_MONOTONIC ns.
+        /// When the controller wrote the command, just before publishing it, CLOCK_MONOTONIC ns: the end of its
+        /// compute.
         pub publish_ns: u64,
+        /// When the controller started computing it (it had y_k), CLOCK_MONOTONIC ns. With `publish_ns` the
+        /// plant sees whether the controller was executing when the plant should have woken: a plant stall
+        /// that overlaps it is the controller's overrun, not a host stall (DESIGN.md section 2).
+        pub compute_start_ns: u64,
         /// Switching function (duty cycle) of inverter leg a, in [0, 1].
         pub ka: f64,
         /// Switching function of leg b, in [0, 1].
@@ -223,8 +228,8 @@ payload! {
     /// (every 10th tick) and at every change of state: the heartbeat and counters the supervisor watches.
     /// Counters are totals since the process started (never reset), so a lost sample loses nothing.
     #[derive(Default)]
-    type_name = "eha::StatusV2";
-    pub struct StatusV2 {
+    type_name = "eha::StatusV3";
+    pub struct StatusV3 {
         /// Process id of the publisher (getpid), so the supervisor can match it to the child it spawned.
         pub process_id: u32,
         /// Who publishes: [`ProcessRole`] as u32 (1 = plant, 2 = controller).
@@ -274,6 +279,13 @@ payload! {
         pub safe_reason: u32,
         /// The newest interlock `reset_seq` the process applied (low 32 bits).
         pub reset_seq_seen: u32,
+        /// Plant: wake-ups a period or more late while the controller was still computing past the plant's
+        /// release (above the plant on its CPU, an overrunning controller freezes it): the controller's
+        /// overruns as the plant saw them, counted here and not among the host `stalls`. Controller: 0.
+        pub peer_overrun_stalls: u64,
+        /// Controller: its newest wake-up lateness, from the sample's publication to its compute start, ns
+        /// (the plant: 0; its own lateness is `wake_latency_ns_last`).
+        pub follow_latency_ns_last: u64,
     }
 }
 
@@ -845,12 +857,12 @@ impl Ticked for SensorsV1 {
         self.tick
     }
 }
-impl Ticked for CommandsV1 {
+impl Ticked for CommandsV2 {
     fn tick(&self) -> u64 {
         self.tick
     }
 }
-impl Ticked for StatusV2 {
+impl Ticked for StatusV3 {
     fn tick(&self) -> u64 {
         self.tick
     }
@@ -866,7 +878,7 @@ impl Ticked for TelemetryV2 {
     }
 }
 
-impl CommandsV1 {
+impl CommandsV2 {
     /// True only for the exact value 1: any other value means damping, the fail-safe.
     pub fn mode_valve_active(&self) -> bool {
         self.mode_valve_cmd == 1
@@ -926,7 +938,7 @@ macro_rules! code_enum {
 }
 
 code_enum! {
-    /// [`StatusV2::role`].
+    /// [`StatusV3::role`].
     pub enum ProcessRole {
         /// `eha-plant`, the plant / load emulator.
         Plant = 1 => "plant",
@@ -936,7 +948,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// [`StatusV2::state`]: the life of a real-time process.
+    /// [`StatusV3::state`]: the life of a real-time process.
     pub enum ProcessState {
         /// Setting up: real-time setup, opening channels.
         Starting = 1 => "starting",
@@ -1002,13 +1014,13 @@ code_enum! {
 
 // Sizes fixed at compile time: PAYLOADS.md and every outside reader depend on them.
 const _: () = assert!(size_of::<SensorsV1>() == 136);
-const _: () = assert!(size_of::<CommandsV1>() == 144);
-const _: () = assert!(size_of::<StatusV2>() == 168);
+const _: () = assert!(size_of::<CommandsV2>() == 152);
+const _: () = assert!(size_of::<StatusV3>() == 184);
 const _: () = assert!(size_of::<InterlockV1>() == 64);
 const _: () = assert!(size_of::<TelemetryV1>() == 24 + 8 * TELEMETRY_MAX_SIGNALS);
 const _: () = assert!(core::mem::align_of::<SensorsV1>() == 8);
-const _: () = assert!(core::mem::align_of::<CommandsV1>() == 8);
-const _: () = assert!(core::mem::align_of::<StatusV2>() == 8);
+const _: () = assert!(core::mem::align_of::<CommandsV2>() == 8);
+const _: () = assert!(core::mem::align_of::<StatusV3>() == 8);
 const _: () = assert!(core::mem::align_of::<InterlockV1>() == 8);
 const _: () = assert!(core::mem::align_of::<TelemetryV1>() == 8);
 const _: () = assert!(size_of::<TelemetryV2>() == 80 + 2 * 264 + 8 * TELEMETRY_MAX_SIGNALS);
@@ -1036,8 +1048,8 @@ mod tests {
     #[test]
     fn fields_tile_each_payload_without_padding() {
         check_tiling::<SensorsV1>();
-        check_tiling::<CommandsV1>();
-        check_tiling::<StatusV2>();
+        check_tiling::<CommandsV2>();
+        check_tiling::<StatusV3>();
         check_tiling::<InterlockV1>();
         check_tiling::<TelemetryV1>();
         check_tiling::<TelemetryV2>();
@@ -1059,8 +1071,8 @@ mod tests {
     #[test]
     fn iceoryx2_sees_the_versioned_type_names() {
         check_type_name::<SensorsV1>();
-        check_type_name::<CommandsV1>();
-        check_type_name::<StatusV2>();
+        check_type_name::<CommandsV2>();
+        check_type_name::<StatusV3>();
         check_type_name::<InterlockV1>();
         check_type_name::<TelemetryV1>();
         check_type_name::<TelemetryV2>();
@@ -1110,8 +1122,8 @@ mod tests {
     fn payloads_md_matches_the_compiled_layout() {
         let doc = include_str!("../../PAYLOADS.md");
         check_doc::<SensorsV1>(doc);
-        check_doc::<CommandsV1>(doc);
-        check_doc::<StatusV2>(doc);
+        check_doc::<CommandsV2>(doc);
+        check_doc::<StatusV3>(doc);
         check_doc::<InterlockV1>(doc);
         check_doc::<TelemetryV1>(doc);
         check_doc::<TelemetryV2>(doc);
@@ -1186,7 +1198,7 @@ mod tests {
 
     #[test]
     fn booleans_fail_safe_on_foreign_values() {
-        let mut c = CommandsV1 {
+        let mut c = CommandsV2 {
             mode_valve_cmd: 1,
             drive_enable: 1,
             ..Default::default()

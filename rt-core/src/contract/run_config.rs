@@ -61,7 +61,6 @@ pub struct RunConfig {
     pub mode: RunMode,
     pub period_ns: u64,
     pub outer_loop_divider: u32,
-    pub controller_phase_ns: u64,
     /// Logical ticks of the run.
     pub ticks: u64,
     /// The plant's stall policy in real time: "re-anchor" or "catch-up".

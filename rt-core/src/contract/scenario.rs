@@ -255,7 +255,7 @@ pub struct ControlOptions {
 }
 
 /// Timing; each field left out takes the parameter file's value (`integrator.tick_period_ns`,
-/// `control.outer_loop_divider`) or the design default (phase a fifth of the period, re-anchor).
+/// `control.outer_loop_divider`) or the design default (re-anchor).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Timing {
@@ -265,8 +265,9 @@ pub struct Timing {
     /// Base ticks per outer-loop (speed and position) tick.
     #[serde(default)]
     pub outer_loop_divider: Option<u32>,
-    /// The controller's release offset after the plant's, e.g. "20us".
-    #[serde(default)]
+    /// No longer used: the controller is released by the plant's sample, not by a timer phase. Read so
+    /// that run directories written before stay readable (`eha replay`); a scenario that sets it is refused.
+    #[serde(default, skip_serializing)]
     pub controller_phase: Option<String>,
     /// The plant's stall policy in real time: "re-anchor" or "catch-up".
     #[serde(default)]
@@ -576,6 +577,12 @@ impl Scenario {
                 k.check_magnitude(f.magnitude)
                     .map_err(|e| field(format!("faults[{i}].magnitude"), e))?;
             }
+        }
+        if self.timing.controller_phase.is_some() {
+            return Err(field(
+                "timing.controller_phase",
+                "no longer exists: the controller is released by the plant's sample (remove the key)",
+            ));
         }
         if let Some(p) = &self.timing.plant_stall_policy {
             if p != "re-anchor" && p != "catch-up" {

@@ -174,6 +174,8 @@ pub struct Counters {
     pub stall_ns_max: u64,
     /// Ticks that started before the next release and ended after it.
     pub overruns: u64,
+    /// Longest wake-up latency so far, ns.
+    pub wake_latency_ns_max: u64,
 }
 
 impl Counters {
@@ -201,6 +203,16 @@ pub struct Executor<C: Clock> {
     stalls: EventLog<StallEvent>,
     anchors: EventLog<AnchorChange>,
     pending_flags: u32,
+    miss_run: u64,
+}
+
+/// How a tick ended ([`Executor::finish`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickOutcome {
+    /// Ended by the next release.
+    OnTime,
+    /// Started before the next release and ended after it.
+    Overrun,
 }
 
 impl<C: Clock> Executor<C> {
@@ -237,6 +249,7 @@ impl<C: Clock> Executor<C> {
             stalls: EventLog::with_capacity(cfg.event_capacity),
             anchors: EventLog::with_capacity(cfg.event_capacity),
             pending_flags: 0,
+            miss_run: 0,
         })
     }
 
@@ -267,6 +280,7 @@ impl<C: Clock> Executor<C> {
             let wake = self.wait_until(release);
             let lateness = wake.saturating_sub(release);
             self.wake_hist.record(lateness);
+            self.counters.wake_latency_ns_max = self.counters.wake_latency_ns_max.max(lateness);
             self.counters.ran += 1;
             self.pending_flags = 0;
             let decision = decide(self.policy, release, period, wake);
@@ -333,16 +347,22 @@ impl<C: Clock> Executor<C> {
         })
     }
 
-    /// Ends `tick`: records its execution time and its cycle record, and counts an overrun.
-    pub fn finish(&mut self, tick: &Tick) {
+    /// Ends `tick`: records its execution time and its cycle record, counts an overrun (and the run of
+    /// overruns in a row), and says how the tick ended.
+    pub fn finish(&mut self, tick: &Tick) -> TickOutcome {
         let end = self.clock.now_ns();
         self.exec_hist.record(end.saturating_sub(tick.wake_ns));
         let mut f = self.pending_flags;
         self.pending_flags = 0;
-        if is_overrun(tick.wake_ns, end, self.timeline.release_ns(tick.index + 1)) {
+        let outcome = if is_overrun(tick.wake_ns, end, self.timeline.release_ns(tick.index + 1)) {
             self.counters.overruns += 1;
+            self.miss_run += 1;
             f |= flags::OVERRUN;
-        }
+            TickOutcome::Overrun
+        } else {
+            self.miss_run = 0;
+            TickOutcome::OnTime
+        };
         self.records.push(CycleRecord {
             tick: tick.index,
             release_ns: tick.release_ns,
@@ -351,6 +371,12 @@ impl<C: Clock> Executor<C> {
             flags: f,
             _pad: 0,
         });
+        outcome
+    }
+
+    /// Overruns in a row up to the newest finished tick (0 when it made its deadline).
+    pub fn miss_run(&self) -> u64 {
+        self.miss_run
     }
 
     /// Moves the anchor from outside (the controller follows the plant's releases); recorded as an anchor

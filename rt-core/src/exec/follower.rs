@@ -13,8 +13,9 @@
 //! | a sample newer than the newest answered is queued | `Answer`: compute for it | skips: the ticks it jumps over |
 //! | the run's last tick is answered or passed | `End` | |
 //! | the supervisor look interval has passed | `Look` (then call again) | |
-//! | the stale deadline passed by less than a period | `Silent` once (until [`Follower::clear_silence`]) | |
-//! | the stale deadline passed by a period or more | the follower's own stall: deadline = now + T | own stall |
+//! | the stale deadline passed | `Silent` once (until [`Follower::clear_silence`]) | |
+//! | a wait woke a period or more after its end | the follower's own stall: deadline >= now + T | own stall |
+//! | a period or more passed outside `next` (the compute) | deadline >= now + T | |
 //! | no sample for `give_up_ns` | `GaveUp` | |
 //! | the wait was interrupted (EINTR) | `Interrupted` (check the stop flag, call again) | interruption |
 //! | a wake with no new sample (coalesced, early, stale) | waits again | empty wake |
@@ -128,7 +129,9 @@ pub enum Step<S> {
 pub enum Outcome {
     OnTime,
     /// The compute ended this long after the leader's next release.
-    Overrun { past_ns: u64 },
+    Overrun {
+        past_ns: u64,
+    },
 }
 
 /// Every step and every timing event, counted.
@@ -165,6 +168,10 @@ pub struct Follower<C: Clock> {
     /// The newest sample's arrival, or the start: the give-up clock.
     quiet_since_ns: u64,
     silent_reported: bool,
+    /// When the follower's newest own stall ended (0: none): a supervisor watch discounts it.
+    own_late_until_ns: u64,
+    /// When the follower last looked at the clock on its way out of `next` (a compute runs from there).
+    last_seen_ns: u64,
     current: Option<Release<()>>,
     counters: FollowerCounters,
     wake_hist: LatencyHist,
@@ -184,6 +191,8 @@ impl<C: Clock> Follower<C> {
             next_look_ns: now,
             quiet_since_ns: now,
             silent_reported: false,
+            own_late_until_ns: 0,
+            last_seen_ns: now,
             current: None,
             counters: FollowerCounters::default(),
             wake_hist: LatencyHist::new(hist_highest_ns),
@@ -199,6 +208,12 @@ impl<C: Clock> Follower<C> {
         src: &mut Src,
     ) -> Result<Step<Src::Sample>, Src::Error> {
         let period = self.cfg.period_ns;
+        // Time the follower was not watching (its caller's compute, a freeze in it) is not the leader's
+        // silence either: a leader below it on its CPU could not run meanwhile.
+        let now = self.clock.now_ns();
+        if now.saturating_sub(self.last_seen_ns) >= period {
+            self.postpone_deadline(now + period);
+        }
         // A notified wake that finds nothing new is an empty wake (coalesced or stale notification).
         let mut notified = false;
         loop {
@@ -218,23 +233,18 @@ impl<C: Clock> Follower<C> {
             let now = self.clock.now_ns();
             if now >= self.next_look_ns {
                 self.next_look_ns = now + self.cfg.look_every_ns;
+                self.last_seen_ns = now;
                 return Ok(Step::Look);
             }
             if now.saturating_sub(self.quiet_since_ns) >= self.cfg.give_up_ns {
                 return Ok(Step::GaveUp);
             }
-            if let Some(d) = self.deadline_ns.filter(|&d| now >= d) {
-                if now - d >= period {
-                    // Woken a period or more past the deadline: the host froze the follower itself. Its
-                    // own stall is not the leader's silence: judged again a period later.
-                    self.counters.own_stalls += 1;
-                    self.deadline_ns = Some(now + period);
-                    continue;
-                }
+            if self.deadline_ns.is_some_and(|d| now >= d) {
                 let n = self.newest.map_or(0, |n| n.tick);
                 self.deadline_ns = None;
                 self.silent_reported = true;
                 self.counters.silences += 1;
+                self.last_seen_ns = now;
                 return Ok(Step::Silent {
                     fault_tick: n + 1,
                     trip_tick: n + u64::from(self.cfg.stale_ticks),
@@ -244,7 +254,18 @@ impl<C: Clock> Follower<C> {
             if let Some(d) = self.deadline_ns {
                 until = until.min(d);
             }
-            match src.wait_until(until)? {
+            let woke = src.wait_until(until)?;
+            let now = self.clock.now_ns();
+            if now.saturating_sub(until) >= period {
+                // Woken a period or more past the wait's end: the host froze the follower itself. Its own
+                // stall is not the leader's silence (a leader below it on its CPU could not run either):
+                // the deadline is judged again a period later.
+                self.counters.own_stalls += 1;
+                self.own_late_until_ns = now;
+                self.postpone_deadline(now + period);
+            }
+            self.last_seen_ns = now;
+            match woke {
                 Wake::Interrupted => {
                     self.counters.interruptions += 1;
                     return Ok(Step::Interrupted);
@@ -290,6 +311,11 @@ impl<C: Clock> Follower<C> {
         self.silent_reported
     }
 
+    /// When the follower's newest own stall ended (a wake a period or more late; 0: none).
+    pub fn own_late_until_ns(&self) -> u64 {
+        self.own_late_until_ns
+    }
+
     /// The first tick not answered yet.
     pub fn next_tick(&self) -> u64 {
         self.newest.map_or(0, |n| n.tick + 1)
@@ -321,6 +347,7 @@ impl<C: Clock> Follower<C> {
 
     fn release<S>(&mut self, sample: S, a: Arrival) -> Release<S> {
         let start = self.clock.now_ns();
+        self.last_seen_ns = start;
         let skipped_from = self.next_tick();
         self.counters.skips += a.tick - skipped_from;
         self.counters.answered += 1;
@@ -335,6 +362,9 @@ impl<C: Clock> Follower<C> {
             skipped_from,
             start_ns: start,
         };
+        if r.lateness_ns() >= self.cfg.period_ns {
+            self.own_late_until_ns = start;
+        }
         self.wake_hist.record(r.lateness_ns());
         self.age_hist.record(r.age_ns());
         self.current = Some(Release {
@@ -344,6 +374,13 @@ impl<C: Clock> Follower<C> {
             start_ns: start,
         });
         r
+    }
+
+    /// Moves the stale deadline (if armed) to at least `t`.
+    fn postpone_deadline(&mut self, t: u64) {
+        if let Some(d) = &mut self.deadline_ns {
+            *d = (*d).max(t);
+        }
     }
 
     fn stale_deadline(&self, a: &Arrival) -> u64 {

@@ -193,6 +193,19 @@ pub fn is_overrun(start_ns: u64, end_ns: u64, next_release_ns: u64) -> bool {
     start_ns <= next_release_ns && end_ns > next_release_ns
 }
 
+/// True when a wake-up a period or more late (release `release_ns`, woken at `wake_ns`) overlaps the
+/// execution of a higher-priority peer on the same CPU (`[peer_start_ns, peer_end_ns]`, the peer's compute
+/// that was still running at the release): the peer's overrun froze this loop, not the host.
+#[inline]
+pub fn stall_caused_by_peer(
+    release_ns: u64,
+    wake_ns: u64,
+    peer_start_ns: u64,
+    peer_end_ns: u64,
+) -> bool {
+    peer_end_ns > release_ns && peer_start_ns < wake_ns
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -275,6 +288,19 @@ mod tests {
         assert!(!is_overrun(0, T, T)); // ending exactly at the next release is on time
         assert!(is_overrun(0, T + 1, T));
         assert!(!is_overrun(T + 5, T + 50, T)); // started late: caught up, not an overrun
+    }
+
+    #[test]
+    fn a_stall_is_the_peers_only_when_it_computed_past_the_release() {
+        let r = 1_000_000;
+        let w = r + 2 * T;
+        // Computing across the release, ending before or after the wake.
+        assert!(stall_caused_by_peer(r, w, r - T / 2, r + T / 4));
+        assert!(stall_caused_by_peer(r, w, r - T / 2, w + 10));
+        // Done before the release: the host froze the loop, not the peer.
+        assert!(!stall_caused_by_peer(r, w, r - T, r));
+        // Started after the wake (it answered the loop's own new sample).
+        assert!(!stall_caused_by_peer(r, w, w, w + T));
     }
 
     #[test]

@@ -15,13 +15,13 @@
 //!
 //! A process opens one node and its ports at start, then only sends and receives in its loop:
 //! ```no_run
-//! # use rt_core::contract::{channels::{Channel, RunId}, payloads::{CommandsV1, SensorsV1}};
+//! # use rt_core::contract::{channels::{Channel, RunId}, payloads::{CommandsV2, SensorsV1}};
 //! # use rt_core::ipc::{RunNode, Role};
 //! # fn main() -> Result<(), rt_core::ipc::IpcError> {
 //! let run = RunId::new("r42")?;
 //! let node = RunNode::open(&run, Role::Plant)?;
 //! let mut sensors = node.publisher::<SensorsV1>(Channel::Sensors)?;
-//! let mut commands = node.tick_subscriber::<CommandsV1>(Channel::Commands)?;
+//! let mut commands = node.tick_subscriber::<CommandsV2>(Channel::Commands)?;
 //! sensors.send(&SensorsV1 { tick: 0, ..Default::default() })?;
 //! let lookup = commands.take_tick(0)?; // u_0, if the controller answered already
 //! # let _ = lookup; Ok(()) }
@@ -47,5 +47,5 @@ pub use node::{Role, RunNode};
 pub use publisher::Publisher;
 pub use service::{open_service, RunServices};
 pub use subscriber::Subscriber;
-pub use tick::{TickLookup, TickSubscriber, STASH_CAPACITY};
+pub use tick::{TickLookup, TickSubscriber, TickWait, STASH_CAPACITY};
 pub use wait::WaitPolicy;

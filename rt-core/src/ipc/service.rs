@@ -10,7 +10,7 @@ use super::event::{open_event_service, EventService};
 use super::node::RunNode;
 use crate::contract::channels::{Channel, EventChannel, RunId};
 use crate::contract::payloads::{
-    CommandsV1, InterlockV1, Payload, SensorsV1, StatusV2, TelemetryV2,
+    CommandsV2, InterlockV1, Payload, SensorsV1, StatusV3, TelemetryV2,
 };
 
 /// An opened publish-subscribe service carrying `T`.
@@ -61,9 +61,9 @@ pub fn open_service<T: Payload>(
 /// away when the last node holding them is dropped.
 pub struct RunServices {
     pub sensors: Service<SensorsV1>,
-    pub commands: Service<CommandsV1>,
-    pub status_plant: Service<StatusV2>,
-    pub status_control: Service<StatusV2>,
+    pub commands: Service<CommandsV2>,
+    pub status_plant: Service<StatusV3>,
+    pub status_control: Service<StatusV3>,
     pub interlock: Service<InterlockV1>,
     pub telemetry: Service<TelemetryV2>,
     pub sample_ready: EventService,

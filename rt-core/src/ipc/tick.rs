@@ -11,6 +11,7 @@
 //! - `older_dropped`: how many samples older than k the lookup consumed.
 
 use super::error::IpcError;
+use super::event::{EventListener, Woken};
 use super::subscriber::{Subscriber, MAX_DRAIN_PER_CALL};
 use super::wait::{wait_with, WaitPolicy};
 use crate::contract::channels::Channel;
@@ -74,6 +75,15 @@ impl<T: Ticked + Copy> TickLookup<T> {
     }
 }
 
+/// How [`TickSubscriber::wait_tick_notified`] ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TickWait<T> {
+    Found(T),
+    TimedOut,
+    /// A signal interrupted the wait: check the stop flag, then wait again.
+    Interrupted,
+}
+
 /// A subscriber on a ticked channel (sensors, commands) that looks samples up by tick.
 #[derive(Debug)]
 pub struct TickSubscriber<T: Payload + Ticked> {
@@ -133,6 +143,36 @@ impl<T: Payload + Ticked> TickSubscriber<T> {
         match failed {
             Some(e) => Err(e),
             None => Ok((acc, waited_ns)),
+        }
+    }
+
+    /// Waits for the sample of tick `k` for at most `timeout_ns`: polls it for `spin_ns` first (lockstep, at
+    /// normal priority with a CPU of its own), then blocks on `listener`, which the publisher notifies after
+    /// each publication, looking the tick up after every wake (a notification is only a hint).
+    pub fn wait_tick_notified(
+        &mut self,
+        k: u64,
+        listener: &mut EventListener,
+        spin_ns: u64,
+        timeout_ns: u64,
+    ) -> Result<TickWait<T>, IpcError> {
+        let start = latency::baseline::monotonic_now_ns();
+        let deadline = start.saturating_add(timeout_ns);
+        loop {
+            if let Some(v) = self.take_tick(k)?.found {
+                return Ok(TickWait::Found(v));
+            }
+            let now = latency::baseline::monotonic_now_ns();
+            if now >= deadline {
+                return Ok(TickWait::TimedOut);
+            }
+            if now - start < spin_ns {
+                std::hint::spin_loop();
+                continue;
+            }
+            if listener.wait_until(deadline)? == Woken::Interrupted {
+                return Ok(TickWait::Interrupted);
+            }
         }
     }
 

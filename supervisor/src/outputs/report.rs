@@ -83,8 +83,15 @@ impl InterlockReport {
 pub struct Counters {
     pub late_commands: u64,
     pub controller_skips: u64,
+    /// Host stalls: the plant's wakes a period or more late (those the controller caused excepted) and the
+    /// controller's own.
     pub stalls: u64,
     pub stall_ns_total: u64,
     pub overruns: u64,
+    /// The controller's ticks whose compute ended after the plant's next release.
+    pub controller_overruns: u64,
+    /// The plant's wakes a period or more late while the controller computed past the release: the
+    /// controller's overruns as the plant saw them, not host stalls.
+    pub plant_stalls_by_controller: u64,
     pub dropped_records: u64,
 }

@@ -8,7 +8,7 @@
 //! timeline: anchor + k T + the stalls the plant re-anchored over (from its status).
 
 use rt_core::contract::interlock::{InterlockPolicy, Latch, OverrunMonitor, Trip};
-use rt_core::contract::payloads::{InterlockLayer, InterlockReason, InterlockV1, StatusV2};
+use rt_core::contract::payloads::{InterlockLayer, InterlockReason, InterlockV1, StatusV3};
 use rt_core::contract::process_faults::{PlannedFault, ProcessFaultKind, ProcessFaultPlan};
 
 /// The two children, as indices.
@@ -199,7 +199,7 @@ impl Guard {
     /// The plant's tick at `now_ns`: its newest status's tick plus the periods since it published it (the
     /// plant's timeline shifts by every stall it re-anchors over, so the anchor alone would run ahead);
     /// before the first status of the run, from the anchor.
-    pub fn tick_at(&self, now_ns: u64, plant: &StatusV2) -> u64 {
+    pub fn tick_at(&self, now_ns: u64, plant: &StatusV3) -> u64 {
         // A status from before the start (the Ready one) says nothing about the timeline.
         if plant.publish_ns < self.anchor_ns.max(1) {
             return now_ns.saturating_sub(self.anchor_ns) / self.period_ns;
@@ -208,7 +208,7 @@ impl Guard {
     }
 
     /// Wall-clock time of tick `k` on the plant's timeline as its newest status has it.
-    pub fn wall_of(&self, k: u64, plant: &StatusV2) -> u64 {
+    pub fn wall_of(&self, k: u64, plant: &StatusV3) -> u64 {
         if plant.publish_ns < self.anchor_ns.max(1) {
             return self.anchor_ns + k * self.period_ns;
         }
@@ -217,7 +217,7 @@ impl Guard {
     }
 
     /// The next delivery's wall-clock time, if any (the loop sleeps exactly until it when it is near).
-    pub fn next_delivery_ns(&self, plant: &StatusV2) -> Option<u64> {
+    pub fn next_delivery_ns(&self, plant: &StatusV3) -> Option<u64> {
         self.pending
             .get(self.next_pending)
             .map(|p| self.wall_of(p.tick, plant))
@@ -225,7 +225,7 @@ impl Guard {
 
     /// Delivers every fault whose time has come. `pids`: plant, control. A supervisor kill kills this
     /// process: nothing after it runs.
-    pub fn deliver(&mut self, now_ns: u64, plant: &StatusV2, pids: [u32; 2]) {
+    pub fn deliver(&mut self, now_ns: u64, plant: &StatusV3, pids: [u32; 2]) {
         while let Some(p) = self.pending.get(self.next_pending).copied() {
             if self.wall_of(p.tick, plant) > now_ns {
                 break;
@@ -267,7 +267,7 @@ impl Guard {
     pub fn look(
         &mut self,
         now_ns: u64,
-        status: [Option<&StatusV2>; 2],
+        status: [Option<&StatusV3>; 2],
         exited_early: [bool; 2],
         finished: [bool; 2],
     ) -> bool {
@@ -443,11 +443,11 @@ mod tests {
         }
     }
 
-    fn status(tick: u64, heartbeat: u64) -> StatusV2 {
-        StatusV2 {
+    fn status(tick: u64, heartbeat: u64) -> StatusV3 {
+        StatusV3 {
             tick,
             heartbeat,
-            ..StatusV2::default()
+            ..StatusV3::default()
         }
     }
 
@@ -500,17 +500,17 @@ mod tests {
         let anchor = 1_000_000_000;
         g.start(anchor);
         // The Ready status was published 50 ms before the anchor: not the timeline.
-        let ready = StatusV2 {
+        let ready = StatusV3 {
             publish_ns: anchor - 50_000_000,
-            ..StatusV2::default()
+            ..StatusV3::default()
         };
         assert_eq!(g.wall_of(528, &ready), anchor + 528 * 100_000);
         assert_eq!(g.tick_at(anchor + 52_850_000, &ready), 528);
         // A running status at tick 1000 published 1.2 ms after its release (a stall shifted it).
-        let running = StatusV2 {
+        let running = StatusV3 {
             tick: 1000,
             publish_ns: anchor + 101_200_000,
-            ..StatusV2::default()
+            ..StatusV3::default()
         };
         assert_eq!(g.tick_at(anchor + 101_200_000 + 350_000, &running), 1003);
         assert_eq!(g.wall_of(1010, &running), anchor + 101_200_000 + 1_000_000);

@@ -14,7 +14,7 @@
 
 use latency::hist::LatencyHist;
 use rt_core::contract::payloads::{
-    InterlockV1, LoopFigures, ProcessRole, StatusV2, TelemetryV2, TELEMETRY_MAX_SIGNALS,
+    InterlockV1, LoopFigures, ProcessRole, StatusV3, TelemetryV2, TELEMETRY_MAX_SIGNALS,
 };
 use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::ipc::{IpcError, Publisher};
@@ -124,7 +124,7 @@ impl LoopState {
         }
     }
 
-    fn on_status(&mut self, s: &StatusV2) {
+    fn on_status(&mut self, s: &StatusV3) {
         let f = &mut self.fig;
         f.process_id = s.process_id;
         f.state = s.state;
@@ -239,7 +239,7 @@ impl Relay {
     }
 
     /// A status of `role`'s process (the newest, or every one drained: a status seen twice counts once).
-    pub fn on_status(&mut self, role: ProcessRole, s: &StatusV2) {
+    pub fn on_status(&mut self, role: ProcessRole, s: &StatusV3) {
         match role {
             ProcessRole::Plant => self.plant.on_status(s),
             ProcessRole::Control => self.control.on_status(s),
@@ -288,15 +288,15 @@ mod tests {
     use super::*;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason, ProcessState};
 
-    fn status(heartbeat: u64, tick: u64, publish_ns: u64, wake: u64, exec: u64) -> StatusV2 {
-        StatusV2 {
+    fn status(heartbeat: u64, tick: u64, publish_ns: u64, wake: u64, exec: u64) -> StatusV3 {
+        StatusV3 {
             heartbeat,
             tick,
             publish_ns,
             wake_latency_ns_last: wake,
             exec_ns_last: exec,
             state: ProcessState::Running.as_u32(),
-            ..StatusV2::default()
+            ..StatusV3::default()
         }
     }
 
@@ -332,7 +332,7 @@ mod tests {
         );
         r.on_status(
             ProcessRole::Control,
-            &StatusV2 {
+            &StatusV3 {
                 skips: 3,
                 overruns: 2,
                 ..status(1, 10, 1000 * ms, 7, 0)

@@ -15,7 +15,7 @@ use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{
-    InterlockV1, ProcessRole, ProcessState, StatusV2, SupervisorCommand, TelemetryV2,
+    InterlockV1, ProcessRole, ProcessState, StatusV3, SupervisorCommand, TelemetryV2,
     TELEMETRY_MAX_SIGNALS,
 };
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
@@ -228,7 +228,7 @@ pub struct LoopView<'a> {
     /// The run's directory.
     pub dir: &'a Path,
     /// The newest status of each process (plant, control), if any came yet.
-    pub latest: [Option<StatusV2>; 2],
+    pub latest: [Option<StatusV3>; 2],
     /// The processes' pids (plant, control).
     pub pids: [u32; 2],
     /// Records the rings could not take, both rings.
@@ -370,7 +370,6 @@ pub fn run_with(
         mode,
         period_ns: timing.period_ns,
         outer_loop_divider: timing.outer_loop_divider,
-        controller_phase_ns: timing.controller_phase_ns,
         ticks: timing.ticks,
         plant_stall_policy: l
             .scenario
@@ -407,10 +406,10 @@ pub fn run_with(
         .publisher::<InterlockV1>(Channel::Interlock)
         .map_err(|e| CliError::infra(e.to_string()))?;
     let mut status_plant = node
-        .subscriber::<StatusV2>(Channel::StatusPlant)
+        .subscriber::<StatusV3>(Channel::StatusPlant)
         .map_err(|e| CliError::infra(e.to_string()))?;
     let mut status_control = node
-        .subscriber::<StatusV2>(Channel::StatusControl)
+        .subscriber::<StatusV3>(Channel::StatusControl)
         .map_err(|e| CliError::infra(e.to_string()))?;
     // The relay for monitors (DESIGN.md section 3): whatever comes and goes attaches here, never to the
     // real-time processes' publishers.
@@ -447,7 +446,7 @@ pub fn run_with(
         let p = status_plant.latest().ok().flatten();
         let c = status_control.latest().ok().flatten();
         let ready =
-            |s: Option<StatusV2>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
+            |s: Option<StatusV3>| s.is_some_and(|s| s.state >= ProcessState::Ready.as_u32());
         if ready(p) && ready(c) {
             break;
         }
@@ -515,7 +514,7 @@ pub fn run_with(
     let mut interrupted = false;
     let mut push_err: Option<CliError> = None;
     let mut plant_gone_at: Option<Instant> = None;
-    let mut latest: [Option<StatusV2>; 2] = [None, None];
+    let mut latest: [Option<StatusV3>; 2] = [None, None];
     loop {
         plant_ring.drain(|r| merger.push_plant(r));
         control_ring.drain(|r| merger.push_control(r));
@@ -709,12 +708,14 @@ pub fn run_with(
         stalls: final_plant.stalls + final_control.stalls,
         stall_ns_total: final_plant.stall_ns_total + final_control.stall_ns_total,
         overruns: final_plant.overruns + final_control.overruns,
+        controller_overruns: final_control.overruns,
+        plant_stalls_by_controller: final_plant.peer_overrun_stalls,
         dropped_records: dropped,
     };
     report.timing = serde_json::json!({
         "period_ns": timing.period_ns,
         "outer_loop_divider": timing.outer_loop_divider,
-        "controller_phase_ns": timing.controller_phase_ns,
+        "controller_release": "sample",
         "run_id": run_id.as_str(),
         "processes": {
             "plant": status_json(&final_plant, &exit.plant),
@@ -774,7 +775,7 @@ fn loop_histograms(dir: &Path, who: &str) -> serde_json::Value {
         .unwrap_or(serde_json::Value::Null)
 }
 
-fn status_json(s: &StatusV2, exit: &str) -> serde_json::Value {
+fn status_json(s: &StatusV3, exit: &str) -> serde_json::Value {
     serde_json::json!({
         "exit": exit,
         "heartbeat": s.heartbeat,
@@ -784,6 +785,7 @@ fn status_json(s: &StatusV2, exit: &str) -> serde_json::Value {
         "overruns": s.overruns,
         "stalls": s.stalls,
         "stall_ns_total": s.stall_ns_total,
+        "peer_overrun_stalls": s.peer_overrun_stalls,
         "exec_ns_max": s.exec_ns_max,
         "wake_latency_ns_max": s.wake_latency_ns_max,
         "records_written": s.records_written,

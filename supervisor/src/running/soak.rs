@@ -21,7 +21,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use latency::export::interval_log::IntervalLogWriter;
 use latency::LatencyHist;
-use rt_core::contract::payloads::StatusV2;
+use rt_core::contract::payloads::StatusV3;
 use rt_core::contract::scenario::{FlightPoint, Segment};
 use rt_core::units::parse_duration_ns;
 use serde::Serialize;
@@ -184,8 +184,8 @@ impl IntervalRow {
 struct Track {
     hist: LatencyHist,
     heartbeat: u64,
-    last: Option<StatusV2>,
-    at_start: StatusV2,
+    last: Option<StatusV3>,
+    at_start: StatusV3,
     proc_start: Option<ProcCounters>,
     trips: u64,
     trip_tick: u64,
@@ -593,7 +593,7 @@ fn open_intervals(dir: &std::path::Path, interval: Duration) -> Result<Intervals
         hist: LatencyHist::new(HIST_HIGHEST_NS),
         heartbeat: 0,
         last: None,
-        at_start: StatusV2::default(),
+        at_start: StatusV3::default(),
         proc_start: None,
         trips: 0,
         trip_tick: 0,

@@ -29,19 +29,7 @@ use rt_core::contract::scenario::Scenario;
 pub struct RunTiming {
     pub period_ns: u64,
     pub outer_loop_divider: u32,
-    pub controller_phase_ns: u64,
     pub ticks: u64,
-}
-
-/// The controller's release offset after the plant's in real time, when a scenario does not set
-/// `timing.controller_phase`: half the period. DESIGN.md section 1 (and the executor's own default,
-/// [`rt_core::exec::schedule::default_phase_ns`]) says a fifth; on this VM the wake-up latency of a bare
-/// 10 kHz loop has a median of 20-35 us, above T/5 = 20 us, so at T/5 the controller (above the plant on
-/// the same CPU) often wakes before the plant has published: 30-50 % of the commands were late and the
-/// paper's case failed its second set point, against 2-5 % late and a pass at T/2, measured in the same
-/// hour. In-process and lockstep runs do not depend on it (their hashes are the same either way).
-pub fn default_controller_phase_ns(period_ns: u64) -> u64 {
-    period_ns / 2
 }
 
 /// Precedence: scenario `[timing]` > parameter file. The plant integrates exactly one period per tick.
@@ -67,23 +55,12 @@ pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
             "{src}: `timing.outer_loop_divider` = {divider}: out of range (valid 1 to 1000)"
         )));
     }
-    let controller_phase_ns = match &s.timing.controller_phase {
-        Some(p) => parse_duration_ns(p)
-            .map_err(|e| CliError::invalid(format!("{src}: `timing.controller_phase`: {e}")))?,
-        None => default_controller_phase_ns(period_ns),
-    };
-    if controller_phase_ns >= period_ns {
-        return Err(CliError::invalid(format!(
-            "{src}: `timing.controller_phase` = {controller_phase_ns} ns: must be below the period ({period_ns} ns)"
-        )));
-    }
     l.plant.integrator.tick_period_ns = period_ns;
     l.controller.integrator.tick_period_ns = period_ns;
     let ticks = rt_core::contract::scenario::tick_of(s.duration_s, period_ns).max(1);
     Ok(RunTiming {
         period_ns,
         outer_loop_divider: divider,
-        controller_phase_ns,
         ticks,
     })
 }

@@ -9,7 +9,7 @@
 //! this one (the "bench", playing the plant) and a peer, the same `eha` binary started with the hidden
 //! subcommand `eha __ipc-peer` (playing the controller). Two arms alternate in slices:
 //! - `project`: the bench publishes a `SensorsV1` on `eha/<run>/sensors` through `rt_core::ipc`, the peer
-//!   looks it up with `take_tick` and answers a `CommandsV1` on `eha/<run>/commands`, which the bench looks up
+//!   looks it up with `take_tick` and answers a `CommandsV2` on `eha/<run>/commands`, which the bench looks up
 //!   with `take_tick`: exactly the exchange of a real run;
 //! - `raw`: the same exchange on bare iceoryx2 (default service settings, `loan_uninit` / `receive`) with
 //!   payloads of the same sizes (136 and 144 bytes).
@@ -33,7 +33,7 @@ use latency::baseline::{monotonic_now_ns, sleep_until_ns};
 use latency::hist::LatencyHist;
 use latency::Summary;
 use rt_core::contract::channels::{Channel, RunId};
-use rt_core::contract::payloads::{CommandsV1, SensorsV1};
+use rt_core::contract::payloads::{CommandsV2, SensorsV1};
 use rt_core::exec::rt_setup::{self, RtRequest};
 use rt_core::ipc::{Publisher, Role, RunNode, TickSubscriber};
 use rt_core::units::Ns;
@@ -74,16 +74,16 @@ struct RawPing {
     words: [u64; 17],
 }
 
-/// The raw arm's pong: as large as a `CommandsV1`. `words[0]` is the tick, `words[1]` the peer's time.
+/// The raw arm's pong: as large as a `CommandsV2`. `words[0]` is the tick, `words[1]` the peer's time.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("eha::bench::RawPongV1")]
+#[type_name("eha::bench::RawPongV2")]
 #[repr(C)]
 struct RawPong {
-    words: [u64; 18],
+    words: [u64; 19],
 }
 
 const _: () = assert!(std::mem::size_of::<RawPing>() == std::mem::size_of::<SensorsV1>());
-const _: () = assert!(std::mem::size_of::<RawPong>() == std::mem::size_of::<CommandsV1>());
+const _: () = assert!(std::mem::size_of::<RawPong>() == std::mem::size_of::<CommandsV2>());
 
 /// Service names of the raw arm, under the bench's run id.
 fn raw_ping_name(run: &RunId) -> String {
@@ -267,7 +267,7 @@ pub fn validate(args: &BenchArgs) -> Result<IpcBenchConfig, CliError> {
         bench_cpu,
         peer_cpu,
         ping_bytes: std::mem::size_of::<SensorsV1>(),
-        pong_bytes: std::mem::size_of::<CommandsV1>(),
+        pong_bytes: std::mem::size_of::<CommandsV2>(),
         round_trip_timeout_ns: ROUND_TRIP_TIMEOUT_NS,
     })
 }
@@ -353,7 +353,7 @@ impl Drop for PeerGuard {
 /// The bench's ports: both arms.
 struct BenchPorts {
     sensors: Publisher<SensorsV1>,
-    commands: TickSubscriber<CommandsV1>,
+    commands: TickSubscriber<CommandsV2>,
     raw_ping: IoxPublisher<ipc::Service, RawPing, ()>,
     raw_pong: IoxSubscriber<ipc::Service, RawPong, ()>,
     raw_ping_service:
@@ -406,7 +406,7 @@ fn open_bench_ports(node: &RunNode, run: &RunId) -> Result<BenchPorts, CliError>
     let e = |e: rt_core::ipc::IpcError| CliError::infra(e.to_string());
     let sensors = node.publisher::<SensorsV1>(Channel::Sensors).map_err(e)?;
     let commands = node
-        .tick_subscriber::<CommandsV1>(Channel::Commands)
+        .tick_subscriber::<CommandsV2>(Channel::Commands)
         .map_err(e)?;
     let raw_ping_service = node
         .node()
@@ -527,7 +527,7 @@ fn rotate(cfg: &IpcBenchConfig, p: &mut BenchPorts) -> Result<IpcBenchRun, CliEr
     const NAMES: [(&str, &str); 2] = [
         (
             "project",
-            "rt_core::ipc: SensorsV1 on eha/<run>/sensors, take_tick; CommandsV1 back on commands",
+            "rt_core::ipc: SensorsV1 on eha/<run>/sensors, take_tick; CommandsV2 back on commands",
         ),
         (
             "raw",
@@ -720,7 +720,7 @@ pub fn run_peer(args: &PeerArgs) -> CliResult {
     let mut sensors = node
         .tick_subscriber::<SensorsV1>(Channel::Sensors)
         .map_err(e)?;
-    let mut commands = node.publisher::<CommandsV1>(Channel::Commands).map_err(e)?;
+    let mut commands = node.publisher::<CommandsV2>(Channel::Commands).map_err(e)?;
     let ping_service = node
         .node()
         .service_builder(&service_name(&raw_ping_name(&run))?)
@@ -759,7 +759,7 @@ pub fn run_peer(args: &PeerArgs) -> CliResult {
         };
         if let Some(s) = sample {
             commands
-                .send(&CommandsV1 {
+                .send(&CommandsV2 {
                     tick: s.tick,
                     publish_ns: monotonic_now_ns(),
                     ..Default::default()
@@ -775,7 +775,7 @@ pub fn run_peer(args: &PeerArgs) -> CliResult {
             if w[0] == STOP_TICK {
                 return Ok(EXIT_OK);
             }
-            let mut words = [0u64; 18];
+            let mut words = [0u64; 19];
             words[0] = w[0];
             words[1] = monotonic_now_ns();
             pong.loan_uninit()

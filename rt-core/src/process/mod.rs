@@ -1,5 +1,14 @@
 //! What both real-time processes do around their loop: read the run configuration, ask for a death signal
 //! when the parent dies, and turn SIGTERM / SIGINT into a flag the loop polls (no work in the handler).
+//!
+//! - [`watch`]: the processes' watch of the supervisor, one [`WatchDecision`] per look.
+//! - [`status`]: the status a process publishes, its record ring and its allocation counts ([`StatusOut`]).
+
+pub mod status;
+pub mod watch;
+
+pub use status::StatusOut;
+pub use watch::{SupervisorWatch, WatchDecision};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -45,80 +54,6 @@ pub fn install_stop_signals() -> bool {
 pub fn parent_pid() -> u32 {
     // SAFETY: getppid has no preconditions.
     unsafe { libc::getppid() as u32 }
-}
-
-/// The processes' watch of the supervisor (DESIGN.md section 4): its heartbeat counter must move within
-/// `deadline_ns` of the process's own clock. A host stall freezes the supervisor too, so the deadline runs
-/// from the later of the last change seen and the end of the process's own last late wake-up: a stall that
-/// froze everyone is not held against the supervisor. Allocation-free: it runs in the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SupervisorWatch {
-    deadline_ns: u64,
-    heartbeat: u64,
-    since_ns: u64,
-    /// The trip tick of the supervisor latch last applied (a latch word is applied once).
-    applied_trip: Option<u64>,
-    reset_seq: u64,
-}
-
-/// What one look at the supervisor's word found.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct WatchEvents {
-    /// The supervisor asked to stop.
-    pub stop: bool,
-    /// A newly latched supervisor interlock.
-    pub latched: bool,
-    /// A reset published (reset_seq moved).
-    pub reset: bool,
-    /// The supervisor's heartbeat is older than the deadline.
-    pub lost: bool,
-}
-
-impl SupervisorWatch {
-    pub fn new(deadline_ns: u64, now_ns: u64) -> SupervisorWatch {
-        SupervisorWatch {
-            deadline_ns,
-            heartbeat: 0,
-            since_ns: now_ns,
-            applied_trip: None,
-            reset_seq: 0,
-        }
-    }
-
-    /// Looks at the newest word `w` (None: none received yet) at `now_ns`; `own_late_until_ns` = the end of
-    /// the process's newest late wake-up (0 if none).
-    pub fn observe(
-        &mut self,
-        w: Option<&crate::contract::payloads::InterlockV1>,
-        now_ns: u64,
-        own_late_until_ns: u64,
-    ) -> WatchEvents {
-        use crate::contract::payloads::SupervisorCommand;
-        let mut ev = WatchEvents::default();
-        self.since_ns = self.since_ns.max(own_late_until_ns);
-        if let Some(w) = w {
-            if w.supervisor_heartbeat != self.heartbeat {
-                self.heartbeat = w.supervisor_heartbeat;
-                self.since_ns = self.since_ns.max(now_ns);
-            }
-            ev.stop = w.command == SupervisorCommand::Stop.as_u32();
-            if w.reset_seq > self.reset_seq {
-                self.reset_seq = w.reset_seq;
-                ev.reset = true;
-            }
-            if w.latched == 1 && self.applied_trip != Some(w.trip_tick) {
-                self.applied_trip = Some(w.trip_tick);
-                ev.latched = true;
-            }
-        }
-        ev.lost = now_ns.saturating_sub(self.since_ns) > self.deadline_ns;
-        ev
-    }
-
-    /// The newest reset sequence applied.
-    pub fn reset_seq(&self) -> u64 {
-        self.reset_seq
-    }
 }
 
 /// True once SIGTERM or SIGINT arrived (or the parent died).
@@ -256,4 +191,17 @@ pub fn wait_for_start(
             timeout_ns / 1_000_000
         )),
     }
+}
+
+/// Ends a real-time process: exit code 0 when `outcome` is Ok; otherwise its error on one line and code 3
+/// (an infrastructure failure: the supervisor reports it).
+pub fn exit(program: &str, outcome: Result<(), String>) -> ! {
+    let code = match outcome {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("{program}: error: {e}");
+            3
+        }
+    };
+    std::process::exit(code)
 }
