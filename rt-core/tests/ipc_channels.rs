@@ -7,7 +7,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use ipc_common::{run_id, TEN_S_NS};
-use rt_core::contract::channels::Channel;
+use rt_core::contract::channels::{Channel, EventChannel};
 use rt_core::contract::payloads::{InterlockV1, SensorsV1, StatusV3};
 use rt_core::ipc::{list_run_services, IpcError, Role, RunNode, RunServices};
 
@@ -165,11 +165,12 @@ fn a_channel_refuses_the_wrong_payload_type() {
 }
 
 #[test]
-fn run_services_creates_the_six_services_and_holds_them() {
+fn run_services_creates_every_service_and_holds_them() {
     let run = run_id("services");
     let node = RunNode::open(&run, Role::Supervisor).unwrap();
     let services = RunServices::create(&node).unwrap();
     let mut want: Vec<String> = Channel::ALL.iter().map(|c| run.service_name(*c)).collect();
+    want.extend(EventChannel::ALL.iter().map(|e| run.event_name(*e)));
     want.sort();
     assert_eq!(list_run_services(&run).unwrap(), want);
     drop(services);

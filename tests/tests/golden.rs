@@ -45,9 +45,15 @@ fn every_builtin_scenario_has_its_golden_in_process_hash() {
     let golden = golden();
     let names = builtin_names();
     let missing: Vec<&String> = names.iter().filter(|n| !golden.contains_key(*n)).collect();
-    assert!(missing.is_empty(), "built-in scenarios without a golden hash: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "built-in scenarios without a golden hash: {missing:?}"
+    );
     let stale: Vec<&String> = golden.keys().filter(|n| !names.contains(n)).collect();
-    assert!(stale.is_empty(), "golden hashes of scenarios that no longer exist: {stale:?}");
+    assert!(
+        stale.is_empty(),
+        "golden hashes of scenarios that no longer exist: {stale:?}"
+    );
     let tmp = TempDir::new_in(&std::env::temp_dir(), "golden").expect("temp dir");
     let mut changed = Vec::new();
     for name in &names {
@@ -73,5 +79,9 @@ fn every_builtin_scenario_has_its_golden_in_process_hash() {
             changed.push(format!("{name}: {hash} (golden {})", golden[name]));
         }
     }
-    assert!(changed.is_empty(), "in-process traces changed:\n{}", changed.join("\n"));
+    assert!(
+        changed.is_empty(),
+        "in-process traces changed:\n{}",
+        changed.join("\n")
+    );
 }

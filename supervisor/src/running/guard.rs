@@ -128,6 +128,9 @@ pub struct Guard {
     recorded: Vec<(usize, u32)>,
     /// Latches the processes reported in their status: (child, fault code, fault tick, trip tick).
     pub reported: Vec<(usize, u32, u64, u64)>,
+    /// For each entry of `reported`: the wake-up lateness both processes last reported when it was seen
+    /// (plant, controller), ns.
+    pub reported_late: Vec<(Option<u64>, Option<u64>)>,
 }
 
 impl Guard {
@@ -186,6 +189,7 @@ impl Guard {
             stall_ticks: Vec::new(),
             recorded: Vec::new(),
             reported: Vec::new(),
+            reported_late: Vec::new(),
         }
     }
 
@@ -308,6 +312,10 @@ impl Guard {
                     v.reported = Some((s.fault_tick, s.trip_tick));
                     self.reported
                         .push((c, s.fault_code, s.fault_tick, s.trip_tick));
+                    self.reported_late.push((
+                        status[PLANT].map(|s| s.wake_latency_ns_last),
+                        status[CONTROL].map(|s| s.wake_latency_ns_last),
+                    ));
                     let pf = (c, InterlockReason::ProcessFault.as_u32());
                     self.recorded.retain(|&r| r != pf);
                 }

@@ -65,6 +65,17 @@ fn realtime_events(
     trip: Option<ControllerTrip>,
 ) -> Vec<crate::outputs::report::InterlockEvent> {
     let stall_near = |k: u64, w: u64| guard.is_some_and(|g| g.stall_near(k, w));
+    // The wake-up lateness of both processes when the supervisor saw process `c`'s latch of `trip_tick`
+    // (real time only: a process's latch reaches the supervisor in its status).
+    let late_reported = |c: usize, trip_tick: u64| {
+        guard.and_then(|g| {
+            g.reported
+                .iter()
+                .zip(&g.reported_late)
+                .find(|((rc, _, _, t), _)| *rc == c && *t == trip_tick)
+                .map(|(_, l)| *l)
+        })
+    };
     use crate::studies::trips::{role_name, TripInputs};
     use rt_core::contract::interlock::Trip;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
@@ -95,12 +106,15 @@ fn realtime_events(
                 trip_tick: k,
             };
             let stall = stall_near(k, window);
-            out.push(inputs.event(&t, reason.as_str().into(), Some("plant"), stall));
+            let mut e = inputs.event(&t, reason.as_str().into(), Some("plant"), stall);
+            set_lateness(&mut e, late_reported(PLANT, k));
+            out.push(e);
         }
     }
     if let Some(t) = trip {
         let mut e = inputs.controller_event(t.code.name(), t.code as u32, None, t.tick);
         e.host_stall = stall_near(t.tick, window);
+        set_lateness(&mut e, late_reported(CONTROL, t.tick));
         out.push(e);
     }
     // A latch the controller reported that its records cannot show (a plant silent in wall-clock time:
@@ -117,6 +131,7 @@ fn realtime_events(
         };
         let mut e = inputs.controller_event(fc.name(), code, Some(fault_tick), trip_tick);
         e.host_stall = stall_near(trip_tick, window);
+        set_lateness(&mut e, late_reported(CONTROL, trip_tick));
         out.push(e);
     }
     let Some(guard) = guard else {
@@ -147,6 +162,17 @@ fn realtime_events(
         out.push(e);
     }
     out
+}
+
+/// Fills an event's wake-up lateness of both processes (plant, controller), when known.
+fn set_lateness(
+    e: &mut crate::outputs::report::InterlockEvent,
+    late: Option<(Option<u64>, Option<u64>)>,
+) {
+    if let Some((plant, control)) = late {
+        e.plant_wake_late_ns = plant;
+        e.control_wake_late_ns = control;
+    }
 }
 
 /// Version of the telemetry names table (`telemetry_names.json`: the trace's first columns, in order).
