@@ -201,8 +201,19 @@ pub fn write_loop_histograms(
         .map_err(|e| err(&json_path, e))
 }
 
+/// The PM QoS request of this process, held from [`setup_thread`] until the process ends (never dropped: the
+/// kernel drops the request when the process's files close, however it ends).
+static PM_QOS: std::sync::OnceLock<crate::exec::pm_qos::PmQos> = std::sync::OnceLock::new();
+
+/// The PM QoS request this process holds, if [`setup_thread`] made one.
+pub fn pm_qos() -> Option<&'static crate::exec::pm_qos::PmQos> {
+    PM_QOS.get()
+}
+
 /// Real time: SCHED_FIFO at the placement's priority on its CPU, memory locked, stack and heap prefaulted,
-/// timer slack 1 ns, each step verified (a one-line warning per step not obtained). Lockstep: only the CPU.
+/// timer slack 1 ns, each step verified (a one-line warning per step not obtained), and when the placement
+/// asks for it the PM QoS request `/dev/cpu_dma_latency` = 0 us, held for the process's whole life (one
+/// line: requested vs in effect, or why it was refused; the run goes on without it). Lockstep: only the CPU.
 pub fn setup_thread(
     mode: crate::contract::run_config::RunMode,
     place: &crate::contract::run_config::Placement,
@@ -223,6 +234,13 @@ pub fn setup_thread(
             ..RtRequest::default()
         },
     };
+    if mode == crate::contract::run_config::RunMode::Realtime && place.pm_qos {
+        let q = PM_QOS.get_or_init(|| crate::exec::pm_qos::PmQos::acquire(true));
+        match q.warning() {
+            Some(w) => eprintln!("{who}: warning: {w}"),
+            None => eprintln!("{who}: {}", q.report().line()),
+        }
+    }
     for w in apply_to_current_thread(&req).warnings() {
         eprintln!("{who}: warning: {w}");
     }

@@ -30,6 +30,10 @@ pub struct Placement {
     pub cpu: Option<usize>,
     /// SCHED_FIFO priority (None: normal scheduling, as lockstep always is).
     pub priority: Option<u8>,
+    /// Real time: hold the PM QoS request `/dev/cpu_dma_latency` = 0 us for the process's life
+    /// (`rt_core::exec::pm_qos`). Files written before the request existed read as false (they held none).
+    #[serde(default)]
+    pub pm_qos: bool,
 }
 
 /// The plant's trim, as IEEE-754 bits in hex (TOML integers are signed 64-bit): x_jack_m,
@@ -117,5 +121,17 @@ mod tests {
             assert_eq!(a.to_bits(), b.to_bits());
         }
         assert!(TrimBits(vec!["zz".into()]).values().is_none());
+    }
+
+    #[test]
+    fn a_placement_without_pm_qos_reads_as_not_requesting_it() {
+        #[derive(Deserialize)]
+        struct P {
+            p: Placement,
+        }
+        let old: P = toml::from_str("[p]\ncpu = 1\npriority = 80\n").unwrap();
+        assert!(!old.p.pm_qos);
+        let new: P = toml::from_str("[p]\ncpu = 1\npriority = 80\npm_qos = true\n").unwrap();
+        assert!(new.p.pm_qos);
     }
 }

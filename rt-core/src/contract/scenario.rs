@@ -76,6 +76,8 @@ pub struct Scenario {
     #[serde(default)]
     pub timing: Timing,
     #[serde(default)]
+    pub realtime: Realtime,
+    #[serde(default)]
     pub expect: Expect,
     /// The interlock policy (thresholds per layer, grace period, re-arm, scenario resets).
     #[serde(default)]
@@ -271,6 +273,17 @@ pub struct Timing {
     /// The plant's stall policy in real time: "re-anchor" or "catch-up".
     #[serde(default)]
     pub plant_stall_policy: Option<String>,
+}
+
+/// How a real-time run treats the host (`eha run`, `eha soak`; lockstep and `eha sim` ignore it). A
+/// command-line flag overrides each key.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Realtime {
+    /// Hold the PM QoS request `/dev/cpu_dma_latency` = 0 us while the run goes (left out: true). Costs power:
+    /// idle CPUs poll instead of halting. `--no-pm-qos` turns it off whatever this says.
+    #[serde(default)]
+    pub pm_qos: Option<bool>,
 }
 
 /// Whether the interlock must trip.

@@ -5,9 +5,12 @@
 //! - [`executor`]: the loop driver that waits for releases, applies the policies and keeps the timing records.
 //! - [`rt_setup`]: real-time setup of a process (SCHED_FIFO, affinity, mlockall, prefault, timer slack),
 //!   each step verified by reading the state back from the OS.
+//! - [`pm_qos`]: the PM QoS request (`/dev/cpu_dma_latency` held at 0 us) a real-time process keeps while
+//!   it runs, reported as requested vs in effect.
 
 pub mod clock;
 pub mod events;
 pub mod executor;
+pub mod pm_qos;
 pub mod rt_setup;
 pub mod schedule;
