@@ -154,9 +154,10 @@ impl PmQos {
     /// Reads the value in effect again (e.g. once other processes' requests are in) and returns the report.
     pub fn refresh(&mut self) -> &PmQosReport {
         let path = Path::new(&self.report.path);
-        let got = match &self.file {
-            Some(f) => read_value(f, path),
-            None => read_in_effect(path),
+        // The held file when it was opened for reading too, else a fresh read-only open.
+        let got = match self.file.as_ref().map(|f| read_value(f, path)) {
+            Some(Ok(v)) => Ok(v),
+            _ => read_in_effect(path),
         };
         match got {
             Ok(v) => self.report.in_effect_us = Some(v),
@@ -254,7 +255,10 @@ mod tests {
     #[test]
     fn values_parse_binary_and_text() {
         assert_eq!(parse_value(&0i32.to_ne_bytes()), Some(0));
-        assert_eq!(parse_value(&2_000_000_000i32.to_ne_bytes()), Some(2_000_000_000));
+        assert_eq!(
+            parse_value(&2_000_000_000i32.to_ne_bytes()),
+            Some(2_000_000_000)
+        );
         assert_eq!(parse_value(&(-1i32).to_ne_bytes()), Some(-1));
         assert_eq!(parse_value(b"0x0\n"), Some(0));
         assert_eq!(parse_value(b"0x77359400"), Some(2_000_000_000));
@@ -275,7 +279,10 @@ mod tests {
         assert!(e.contains("cannot open for writing"), "{e}");
         assert!(!r.held());
         let w = q.warning().expect("a warning line");
-        assert!(!w.contains('\n') && w.contains("requested 0 us, in effect unknown"), "{w}");
+        assert!(
+            !w.contains('\n') && w.contains("requested 0 us, in effect unknown"),
+            "{w}"
+        );
 
         let off = PmQos::acquire_at(path, false);
         assert_eq!(off.report().requested_us, None);
