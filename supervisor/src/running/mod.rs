@@ -4,6 +4,7 @@
 pub mod clean;
 pub mod guard;
 pub mod merge;
+pub mod placement;
 pub mod relay;
 pub mod run_cmd;
 pub mod schedule;

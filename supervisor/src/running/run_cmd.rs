@@ -201,6 +201,10 @@ pub struct RunArgs {
     /// so the plant counts a late command there and holds the older one (tests of replay and accounting).
     #[arg(long, value_name = "TICKS", value_delimiter = ',')]
     pub withhold_commands: Vec<u64>,
+    /// Real time: do not hold the PM QoS request /dev/cpu_dma_latency = 0 us (held by default, and by the
+    /// scenario's `[realtime] pm_qos`; it costs power: idle CPUs poll instead of halting).
+    #[arg(long)]
+    pub no_pm_qos: bool,
     /// Print the report as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -323,6 +327,8 @@ pub fn run_with(
     check_round_trip(&l.scenario, &l.plant, &l.controller, &dir)?;
 
     let last_cpu = *cpus.last().unwrap_or(&0);
+    let pm_qos =
+        super::placement::pm_qos_requested(mode, args.no_pm_qos, l.scenario.realtime.pm_qos);
     let (plant_place, control_place) = match mode {
         RunMode::Realtime => {
             let cpu = Some(args.cpu.unwrap_or(last_cpu));
@@ -330,10 +336,12 @@ pub fn run_with(
                 Placement {
                     cpu,
                     priority: Some(args.priority),
+                    pm_qos,
                 },
                 Placement {
                     cpu,
                     priority: Some(args.priority + 1),
+                    pm_qos,
                 },
             )
         }
@@ -349,14 +357,25 @@ pub fn run_with(
                 Placement {
                     cpu: a,
                     priority: None,
+                    pm_qos,
                 },
                 Placement {
                     cpu: b,
                     priority: None,
+                    pm_qos,
                 },
             )
         }
     };
+    if let Some(w) = super::placement::warning(mode, &plant_place, &control_place) {
+        eprintln!("eha: warning: {w}");
+    }
+    // The supervisor holds the request too while the run goes (the processes hold their own): the value in
+    // effect is read back here once both are ready.
+    let mut pm_qos_guard = rt_core::exec::pm_qos::PmQos::acquire(pm_qos);
+    if let Some(w) = pm_qos_guard.warning() {
+        eprintln!("eha: warning: {w}");
+    }
     let plant_ring_path = ring_path(run_id.as_str(), "plant");
     let control_ring_path = ring_path(run_id.as_str(), "control");
     let capacity = RING_SECONDS * 1_000_000_000 / timing.period_ns;
@@ -469,6 +488,7 @@ pub fn run_with(
         std::thread::sleep(SUPERVISOR_PERIOD);
     }
 
+    pm_qos_guard.refresh();
     // Written once both processes are ready: a tool that waits for it finds a run that is starting.
     write(
         "pids.json",
@@ -716,6 +736,8 @@ pub fn run_with(
         "outer_loop_divider": timing.outer_loop_divider,
         "controller_phase_ns": timing.controller_phase_ns,
         "run_id": run_id.as_str(),
+        // Requested vs in effect (read back while both processes ran); each process holds its own too.
+        "pm_qos": pm_qos_guard.report(),
         "processes": {
             "plant": status_json(&final_plant, &exit.plant),
             "control": status_json(&final_control, &exit.control),

@@ -77,6 +77,10 @@ pub struct SoakArgs {
     /// The plant's SCHED_FIFO priority; the controller runs one above it.
     #[arg(long, default_value_t = 80, value_name = "P")]
     pub priority: u8,
+    /// Do not hold the PM QoS request /dev/cpu_dma_latency = 0 us (held by default, and by the scenario's
+    /// `[realtime] pm_qos`; it costs power: idle CPUs poll instead of halting).
+    #[arg(long)]
+    pub no_pm_qos: bool,
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
@@ -486,6 +490,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         priority: args.priority,
         lockstep_timeout: "10s".into(),
         withhold_commands: Vec::new(),
+        no_pm_qos: args.no_pm_qos,
         json: false,
     };
     // The interval files go where the run puts its directory; they are opened at the first loop pass.
