@@ -13,7 +13,7 @@ use tests::{is_root, release_bin, run_with_timeout, TempDir};
 /// Far above a 200 ms measurement plus the checks; only a hung doctor reaches it.
 const TIMEOUT: Duration = Duration::from_secs(120);
 const VERDICTS: [&str; 3] = ["ok", "degraded", "unavailable"];
-const ITEMS: [&str; 12] = [
+const ITEMS: [&str; 15] = [
     "kernel",
     "preemption",
     "sched_rt_runtime",
@@ -24,6 +24,9 @@ const ITEMS: [&str; 12] = [
     "isolated_cpus",
     "clocksource",
     "timer_slack",
+    "kernel_hz",
+    "rt_group_sched",
+    "placement",
     "cpu_dma_latency",
     "wakeup_latency",
 ];

@@ -14,6 +14,11 @@
 //!
 //! [`machine_description`] is the part that reports and benches embed.
 //!
+//! As a run would, the doctor holds the PM QoS request `/dev/cpu_dma_latency` = 0 us while it measures (the
+//! `cpu_dma_latency` item says requested vs in effect). Further items on the host a run's timing rests on
+//! (kernel tick rate, real-time group scheduling, whether `eha run`'s placement keeps the design's
+//! exchange) are in [`super::doctor_host`].
+//!
 //! Recommendations: from the measured wake-up latency the doctor derives the interlock's timing thresholds
 //! (`[interlock]` of a scenario, `rt_core::contract::interlock::InterlockPolicy`, whose doc comment gives the
 //! reasons for the defaults). Each names the measured figure, the formula and the default:
@@ -236,9 +241,23 @@ pub fn diagnose(period_ns: u64, cycles: u64) -> DoctorReport {
         isolated_item(&machine, last_cpu),
         clocksource_item(&machine),
         timer_slack_item(),
-        cpu_dma_latency_item(),
     ];
+    let config = kernel_config(&machine.kernel);
+    items.push(super::doctor_host::kernel_hz_item(config.as_ref()));
+    items.push(super::doctor_host::rt_group_sched_item(
+        config.as_ref(),
+        cgroup_rt_runtime_us(),
+    ));
+    items.push(super::doctor_host::placement_item(last_cpu));
+    // Held while the loop is measured, as a run holds it.
+    let before = super::doctor_host::cpu_dma_latency_now();
+    let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(true);
+    items.push(super::doctor_host::cpu_dma_latency_item(
+        pm_qos.report(),
+        before,
+    ));
     let latency = measure_latency(period_ns, cycles, last_cpu);
+    drop(pm_qos);
     items.push(latency_item(latency.as_ref(), period_ns, cycles));
     let recommendations = recommendations(latency.as_ref().ok());
     let summary = tally(&items);
@@ -941,33 +960,6 @@ fn timer_slack_item() -> Item {
             Verdict::Unavailable,
             format!("process {process_text}; could not be tried"),
             None,
-        ),
-    }
-}
-
-fn cpu_dma_latency_item() -> Item {
-    let path = "/dev/cpu_dma_latency";
-    if !Path::new(path).exists() {
-        return item(
-            "cpu_dma_latency",
-            Verdict::Unavailable,
-            format!("{path} missing"),
-            Some("CPU idle-state latency cannot be capped".into()),
-        );
-    }
-    // Opening for writing registers a PM QoS request at the default value, dropped again on close.
-    match std::fs::OpenOptions::new().write(true).open(path) {
-        Ok(_) => item(
-            "cpu_dma_latency",
-            Verdict::Ok,
-            format!("{path} exists, writable"),
-            None,
-        ),
-        Err(e) => item(
-            "cpu_dma_latency",
-            Verdict::Degraded,
-            format!("{path} exists, not writable ({e})"),
-            Some("this user cannot keep the CPUs out of deep idle states".into()),
         ),
     }
 }

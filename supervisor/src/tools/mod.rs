@@ -6,5 +6,6 @@ pub mod bench_e2e;
 pub mod bench_files;
 pub mod bench_ipc;
 pub mod doctor;
+pub mod doctor_host;
 pub mod load;
 pub mod top;
