@@ -222,11 +222,18 @@ fn loop_part_writes_files_and_ratios_from_its_own_numbers() {
     assert_eq!(arms.len(), 2);
     assert_eq!(arms[0]["name"], "bare");
     assert_eq!(arms[1]["name"], "executor");
+    // 600 ms in 100 ms slices over two loops: 3 slices of 1000 wake-ups each, every one recorded; with
+    // cyclictest installed it is a third loop of the rotation, and the rotation runs 5 times at least.
+    let slices: u64 = if part["cyclictest"] == "not installed" {
+        3
+    } else {
+        5
+    };
+    let wakes = slices * 1000;
     for a in arms {
-        // 600 ms in 100 ms slices over two loops: 3 slices of 1000 wake-ups each, every one recorded.
-        assert_eq!(a["slices"], 3);
-        assert_eq!(a["wakes_expected"], 3000);
-        assert_eq!(a["wake_latency"]["count"], 3000, "{a}");
+        assert_eq!(a["slices"], slices);
+        assert_eq!(a["wakes_expected"], wakes);
+        assert_eq!(a["wake_latency"]["count"], wakes, "{a}");
         let s = &a["wake_latency"];
         let (min, p50, p99, max) = (
             s["min_ns"].as_u64().unwrap(),
@@ -254,11 +261,131 @@ fn loop_part_writes_files_and_ratios_from_its_own_numbers() {
     assert!(dir.join("summary.txt").is_file());
     check_part_files(
         &dir.join("loop"),
-        &[("bare", 3000), ("executor", 3000)],
-        &[3000, 3000],
+        &[("bare", wakes), ("executor", wakes)],
+        &[wakes, wakes],
     );
-    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "bare", 3000);
-    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "executor", 3000);
+    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "bare", wakes);
+    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "executor", wakes);
+}
+
+/// cyclictest on PATH (rt-tests), as `eha bench` looks for it.
+fn cyclictest_installed() -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("cyclictest").is_file()))
+}
+
+#[test]
+fn loop_part_runs_cyclictest_alternately_and_reports_its_slices_and_ratios() {
+    if !cyclictest_installed() {
+        eprintln!("cyclictest not installed (rt-tests): nothing to check here");
+        return;
+    }
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-ct").unwrap();
+    let dir = base.path().join("out");
+    let out = run_with_timeout(
+        eha()
+            .args([
+                "bench",
+                "--loop",
+                "--duration",
+                "300ms",
+                "--slice",
+                "100ms",
+                "--out",
+            ])
+            .arg(&dir),
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("beside cyclictest"), "{}", out.stdout);
+    let text = std::fs::read_to_string(dir.join("bench.json")).unwrap();
+    let report: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(
+        report["pm_qos"]["requested_us"] == 0,
+        "{}",
+        report["pm_qos"]
+    );
+    let part = &report["parts"]["loop"];
+    let ct = &part["cyclictest"];
+    assert!(ct.is_object(), "{ct}");
+    let args: Vec<&str> = ct["arguments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|a| a.as_str())
+        .collect();
+    // The loops' CPU, priority and interval, as many wake-ups per slice as theirs (100 ms at 100 us).
+    let cfg = &part["config"];
+    for want in [
+        format!("-p{}", cfg["priority"]),
+        format!("-a{}", cfg["cpu"]),
+        "-i100".to_string(),
+        "-l1000".to_string(),
+        "-t1".to_string(),
+        "-m".to_string(),
+    ] {
+        assert!(args.contains(&want.as_str()), "{want} in {args:?}");
+    }
+    assert!(
+        !args.contains(&"--laptop"),
+        "PM QoS on: cyclictest holds it too"
+    );
+    // At least 5 rotations, one cyclictest slice in each, of the same wake-ups as the others'.
+    let rounds = ct["rounds"].as_array().unwrap();
+    assert_eq!(ct["slices"], 5);
+    assert_eq!(rounds.len(), 5);
+    for a in part["arms"].as_array().unwrap() {
+        assert_eq!(a["slices"], 5, "{a}");
+    }
+    let samples = ct["samples"].as_u64().unwrap();
+    assert!(
+        samples >= 5 * 1000,
+        "cyclictest -l counts wake-ups: {samples}"
+    );
+    for (i, r) in rounds.iter().enumerate() {
+        assert_eq!(r["round"], i as u64 + 1);
+        for who in ["bare", "executor", "cyclictest"] {
+            let f = &r[who];
+            assert!(f["samples"].as_u64().unwrap() >= 1000, "{who}: {f}");
+            for k in ["p50_us", "p99_us", "p999_us", "max_us"] {
+                // A number, or "> max" for a percentile among cyclictest's overflows.
+                assert!(
+                    f[k].is_u64() || f[k].as_str().is_some_and(|t| t.starts_with("> ")),
+                    "{who} {k}: {f}"
+                );
+            }
+        }
+        for ratio in ["executor_vs_cyclictest", "executor_vs_bare"] {
+            for k in ["p50", "p99", "p999", "max"] {
+                assert!(
+                    r[ratio][k].is_f64() || r[ratio][k].is_null(),
+                    "{ratio} {k}: {r}"
+                );
+            }
+        }
+    }
+    for spread in ["spread_executor_vs_cyclictest", "spread_executor_vs_bare"] {
+        for k in ["p50", "p99", "p999", "max"] {
+            let s = &ct[spread][k];
+            let n = s["n"].as_u64().unwrap();
+            assert!(n <= 5, "{spread} {k}: {s}");
+            if n > 0 {
+                let (lo, mid, hi) = (
+                    s["min"].as_f64().unwrap(),
+                    s["median"].as_f64().unwrap(),
+                    s["max"].as_f64().unwrap(),
+                );
+                assert!(lo <= mid && mid <= hi, "{spread} {k}: {s}");
+            }
+        }
+    }
+    assert!(ct["overall"]["executor_vs_cyclictest"].is_object());
+    assert!(
+        ct["missed_periods"].is_null(),
+        "cyclictest does not count them"
+    );
+    let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
+    assert!(summary.contains("executor/cyclictest"), "{summary}");
 }
 
 #[test]

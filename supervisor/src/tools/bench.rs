@@ -10,7 +10,13 @@
 //! handling of missed periods (skip to the newest release, every skipped period counted). They alternate in
 //! slices within one run, on one thread with the same CPU and priority, so the comparison holds whatever the
 //! noisy host does in that run. A sleep-then-spin variant of the executor (`--spin MARGIN`) is measured as a
-//! third arm of the same rotation and reported beside it, separately.
+//! third arm of the same rotation and reported beside it, separately. When cyclictest (rt-tests) is installed,
+//! one cyclictest slice of the same length joins every rotation on the same CPU, priority and interval
+//! ([`super::bench_cyclictest`]; at least 5 rotations then), and the executor is compared with it too.
+//!
+//! The bench holds the PM QoS request `/dev/cpu_dma_latency` = 0 us while it measures, as cyclictest does by
+//! default (`--no-pm-qos`: neither holds it; cyclictest then gets `--laptop`), so every loop runs under the
+//! same request. It costs power while held: idle CPUs poll instead of halting.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime};
@@ -24,6 +30,7 @@ use rt_core::exec::schedule::StallPolicy;
 use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
+use super::bench_cyclictest::{self as ct, CtHist};
 use super::bench_files::{write_bench_files, LoggedSlice};
 use super::doctor::MachineInfo;
 use super::load::{Load, LoadDescription, LoadKind};
@@ -108,6 +115,11 @@ pub struct BenchArgs {
     /// bounded spin).
     #[arg(long, value_name = "MARGIN", allow_hyphen_values = true)]
     pub spin: Option<String>,
+    /// Do not hold the PM QoS request /dev/cpu_dma_latency = 0 us while measuring (held by default, as
+    /// cyclictest does; it costs power: idle CPUs poll instead of halting). cyclictest then runs with
+    /// --laptop, and the e2e part's run with --no-pm-qos.
+    #[arg(long)]
+    pub no_pm_qos: bool,
     /// Output directory (must not exist). Default: runs/<UTC time>-bench. One subdirectory per part.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -125,6 +137,8 @@ pub struct LoopBenchConfig {
     pub cpu: usize,
     pub priority: u8,
     pub spin_margin_ns: Option<u64>,
+    /// The bench holds the PM QoS request (cyclictest runs without `--laptop`).
+    pub pm_qos: bool,
 }
 
 /// One measured loop: its wake-up latency distribution over all its slices.
@@ -157,6 +171,23 @@ pub struct LoopBenchRun {
     pub slices: Vec<SliceRecord>,
     pub start_wall: SystemTime,
     steps: Vec<StepJson>,
+    /// cyclictest's part of the rotation.
+    pub cyclictest: CtOutcome,
+}
+
+/// What became of cyclictest in the rotation.
+pub enum CtOutcome {
+    NotInstalled,
+    /// Installed but not run (the reason).
+    Skipped(String),
+    /// A slice failed (the error); the slices before it are dropped.
+    Failed(String),
+    /// One histogram per rotation, in order.
+    Ran {
+        program: PathBuf,
+        args: ct::SliceArgs,
+        slices: Vec<CtHist>,
+    },
 }
 
 /// A measured figure over its baseline from the same run (interleaved slices), at each percentile, tails
@@ -266,6 +297,8 @@ struct SuiteReport<'a> {
     config: &'a SuiteConfig,
     load: &'a LoadDescription,
     machine: &'a MachineInfo,
+    /// The PM QoS request the bench held while it measured: requested vs in effect.
+    pm_qos: &'a rt_core::exec::pm_qos::PmQosReport,
     /// Each part's object, by name (`loop`, `ipc`, `e2e`).
     parts: serde_json::Map<String, serde_json::Value>,
     goals: Vec<Goal>,
@@ -356,6 +389,12 @@ pub fn run(args: &BenchArgs) -> CliResult {
     // Bounds stress-ng's own run time should this process die: every part, plus start-up, with a margin.
     let max_s = (suite.duration_ns / 1_000_000_000 + 30) * parts.len() as u64 + 60;
     let load = Load::start(load_kind, online_cpus().len(), max_s)?;
+    // Held until every part has measured (the request is machine-wide: it covers the ipc peer and the e2e
+    // run's processes, which hold their own too).
+    let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(!args.no_pm_qos);
+    if let Some(w) = pm_qos.warning() {
+        eprintln!("eha: warning: {w}");
+    }
     let mut results = Vec::new();
     for &name in &parts {
         let dir = out.join(name);
@@ -381,6 +420,7 @@ pub fn run(args: &BenchArgs) -> CliResult {
         config: &suite,
         load: &load,
         machine: &machine,
+        pm_qos: pm_qos.report(),
         parts: map,
         goals,
         reading: READING,
@@ -417,6 +457,15 @@ fn summary_text(report: &SuiteReport<'_>, parts: &[Part]) -> String {
         "machine: {}\n",
         super::doctor::machine_line(report.machine)
     ));
+    t.push_str(&format!(
+        "{}{}\n",
+        report.pm_qos.line(),
+        if report.pm_qos.requested_us.is_some() {
+            " (costs power while held: idle CPUs poll instead of halting)"
+        } else {
+            ""
+        }
+    ));
     t.push_str("(max and p99.9 first; missed periods counted, never dropped; ratios from the same run, interleaved)\n");
     for p in parts {
         for l in &p.lines {
@@ -438,6 +487,7 @@ fn summary_text(report: &SuiteReport<'_>, parts: &[Part]) -> String {
 pub fn run_loop_part(cfg: &LoopBenchConfig, dir: &Path) -> Result<Part, CliError> {
     let run = run_loop_bench(cfg)?;
     write_files(dir, &run)?;
+    let (ct_json, ct_lines) = cyclictest_part(&run);
     let (arms, steps) = (run.arms, run.steps);
     let ratio = Ratios::of(&arms[1].wake_latency, &arms[0].wake_latency);
     let spin_ratio = arms
@@ -463,7 +513,7 @@ pub fn run_loop_part(cfg: &LoopBenchConfig, dir: &Path) -> Result<Part, CliError
         Ns(cfg.period_ns),
         Ns(cfg.duration_ns),
         Ns(cfg.slice_ns),
-        arms.len(),
+        arms.len() + usize::from(ct_json.is_object() && ct_json.get("rounds").is_some()),
         cfg.cpu,
         cfg.priority
     )];
@@ -492,6 +542,7 @@ pub fn run_loop_part(cfg: &LoopBenchConfig, dir: &Path) -> Result<Part, CliError
     if let Some(r) = &spin_ratio {
         lines.push(format!("  executor-spin/bare {}", r.line()));
     }
+    lines.extend(ct_lines);
     for a in &arms {
         let s = &a.wake_latency;
         let releases = s.count + s.missed;
@@ -516,6 +567,7 @@ pub fn run_loop_part(cfg: &LoopBenchConfig, dir: &Path) -> Result<Part, CliError
         "arms": arms,
         "ratio_executor_vs_bare": ratio,
         "ratio_spin_vs_bare": spin_ratio,
+        "cyclictest": ct_json,
     });
     Ok(Part {
         name: "loop",
@@ -604,6 +656,7 @@ pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
         cpu,
         priority,
         spin_margin_ns,
+        pm_qos: !args.no_pm_qos,
     })
 }
 
@@ -615,16 +668,35 @@ pub(crate) fn online_cpus() -> Vec<usize> {
 /// Runs the rotation on a dedicated thread with the requested real-time setup.
 pub fn run_loop_bench(cfg: &LoopBenchConfig) -> Result<LoopBenchRun, CliError> {
     let cfg = cfg.clone();
+    let peer = match ct::find() {
+        None => CtOutcome::NotInstalled,
+        Some(_) if cfg.period_ns % 1000 != 0 => CtOutcome::Skipped(format!(
+            "the period {} is not a whole number of us (cyclictest's -i)",
+            Ns(cfg.period_ns)
+        )),
+        Some(program) => CtOutcome::Ran {
+            program,
+            args: ct::SliceArgs {
+                cpu: cfg.cpu,
+                priority: cfg.priority,
+                interval_us: cfg.period_ns / 1000,
+                wakes: cfg.slice_ns / cfg.period_ns,
+                hist_max_us: CYCLICTEST_MAX_US,
+                pm_qos: cfg.pm_qos,
+            },
+            slices: Vec::new(),
+        },
+    };
     let handle = std::thread::Builder::new()
         .name("eha-bench-loop".into())
-        .spawn(move || measure(&cfg))
+        .spawn(move || measure(&cfg, peer))
         .map_err(|e| CliError::infra(format!("cannot start the measuring thread: {e}")))?;
     handle
         .join()
         .map_err(|_| CliError::infra("the measuring thread failed"))
 }
 
-fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
+fn measure(cfg: &LoopBenchConfig, mut peer: CtOutcome) -> LoopBenchRun {
     let report = rt_setup::apply_to_current_thread(&RtRequest {
         fifo_priority: Some(cfg.priority),
         cpus: Some(vec![cfg.cpu]),
@@ -649,7 +721,13 @@ fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
 
     let n_arms: u64 = if cfg.spin_margin_ns.is_some() { 3 } else { 2 };
     let cycles_per_slice = cfg.slice_ns / cfg.period_ns;
-    let rounds = (cfg.duration_ns / cfg.slice_ns / n_arms).max(1);
+    let with_ct = matches!(peer, CtOutcome::Ran { .. });
+    let rounds = if with_ct {
+        (cfg.duration_ns / cfg.slice_ns / (n_arms + 1)).max(MIN_ROUNDS_WITH_CYCLICTEST)
+    } else {
+        (cfg.duration_ns / cfg.slice_ns / n_arms).max(1)
+    };
+    let cpus = online_cpus();
     let defs = arm_defs(cfg);
     let mut totals: Vec<LatencyHist> = defs
         .iter()
@@ -700,6 +778,17 @@ fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
             });
             slice_counts[i] += 1;
         }
+        if let CtOutcome::Ran {
+            program,
+            args,
+            slices,
+        } = &mut peer
+        {
+            match ct::run_slice(program, args, &cpus) {
+                Ok(h) => slices.push(h),
+                Err(e) => peer = CtOutcome::Failed(e),
+            }
+        }
     }
     let arms = defs
         .iter()
@@ -720,6 +809,55 @@ fn measure(cfg: &LoopBenchConfig) -> LoopBenchRun {
         slices,
         start_wall,
         steps,
+        cyclictest: peer,
+    }
+}
+
+/// Rotations at least, when cyclictest is one of the loops (the ratios' spread needs several).
+const MIN_ROUNDS_WITH_CYCLICTEST: u64 = 5;
+
+/// cyclictest's part of bench.json (`"not installed"`, `{"skipped": ..}`, `{"error": ..}` or the comparison)
+/// and of the summary.
+fn cyclictest_part(run: &LoopBenchRun) -> (serde_json::Value, Vec<String>) {
+    match &run.cyclictest {
+        CtOutcome::NotInstalled => (
+            serde_json::json!("not installed"),
+            vec!["  cyclictest: not installed (rt-tests): no comparison with it".into()],
+        ),
+        CtOutcome::Skipped(why) => (
+            serde_json::json!({ "skipped": why }),
+            vec![format!("  cyclictest: not run: {why}")],
+        ),
+        CtOutcome::Failed(e) => (
+            serde_json::json!({ "error": e }),
+            vec![format!("  cyclictest: failed: {e}")],
+        ),
+        CtOutcome::Ran {
+            program,
+            args,
+            slices,
+        } => {
+            let n_arms = run.arms.len();
+            let summary_of = |arm: usize, round: usize| {
+                run.slices
+                    .get(round * n_arms + arm)
+                    .filter(|s| s.arm == arm)
+                    .map(|s| s.hist.summary())
+                    .unwrap_or_else(|| LatencyHist::new(HIST_HIGHEST_NS).summary())
+            };
+            let rounds: Vec<(Summary, Summary)> = (0..slices.len())
+                .map(|r| (summary_of(0, r), summary_of(1, r)))
+                .collect();
+            let c = ct::Comparison::new(
+                args,
+                program,
+                &rounds,
+                (&run.arms[0].wake_latency, &run.arms[1].wake_latency),
+                slices,
+            );
+            let lines = c.lines();
+            (serde_json::to_value(&c).unwrap_or_default(), lines)
+        }
     }
 }
 

@@ -40,6 +40,8 @@ const RUN_MARGIN: Duration = Duration::from_secs(120);
 pub struct E2eConfig {
     pub period_ns: u64,
     pub duration_ns: u64,
+    /// The run's processes hold the PM QoS request (`--no-pm-qos` passes on to `eha run`).
+    pub pm_qos: bool,
 }
 
 /// Checks `--period`/`--rate` and `--duration` for the e2e part.
@@ -53,6 +55,7 @@ pub fn validate(args: &BenchArgs, period_ns: u64) -> Result<E2eConfig, CliError>
     let cfg = E2eConfig {
         period_ns,
         duration_ns,
+        pm_qos: !args.no_pm_qos,
     };
     // The scenario must be one `eha run` accepts at this period (e.g. the controller's rate ratio).
     crate::studies::scenarios::from_bytes(scenario_text(&cfg).as_bytes(), "the e2e scenario")
@@ -277,6 +280,11 @@ fn run_eha(
         .arg(scenario)
         .arg("--out")
         .arg(run_dir)
+        .args(if cfg.pm_qos {
+            None
+        } else {
+            Some("--no-pm-qos")
+        })
         .stdin(Stdio::null())
         .stdout(file(&out_path)?)
         .stderr(file(&err_path)?)
@@ -353,6 +361,7 @@ mod tests {
                 let text = scenario_text(&E2eConfig {
                     period_ns,
                     duration_ns,
+                    pm_qos: true,
                 });
                 let s = crate::studies::scenarios::from_bytes(text.as_bytes(), "bench-e2e")
                     .unwrap_or_else(|e| panic!("{period_ns} {duration_ns}: {e}\n{text}"));

@@ -2,6 +2,7 @@
 
 pub mod aero;
 pub mod bench;
+pub mod bench_cyclictest;
 pub mod bench_e2e;
 pub mod bench_files;
 pub mod bench_ipc;
