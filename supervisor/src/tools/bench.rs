@@ -670,7 +670,7 @@ pub fn run_loop_bench(cfg: &LoopBenchConfig) -> Result<LoopBenchRun, CliError> {
     let cfg = cfg.clone();
     let peer = match ct::find() {
         None => CtOutcome::NotInstalled,
-        Some(_) if cfg.period_ns % 1000 != 0 => CtOutcome::Skipped(format!(
+        Some(_) if !cfg.period_ns.is_multiple_of(1000) => CtOutcome::Skipped(format!(
             "the period {} is not a whole number of us (cyclictest's -i)",
             Ns(cfg.period_ns)
         )),
