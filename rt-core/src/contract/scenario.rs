@@ -741,3 +741,31 @@ fn overrides(
     base.with_overrides(&text)
         .map_err(|source| ScenarioError::Params { section, source })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_realtime_section_is_optional_and_checked() {
+        let base = "name = \"x\"\nduration_s = 1.0\n";
+        let s = Scenario::from_resolved_toml(base).unwrap();
+        assert_eq!(
+            s.realtime.pm_qos, None,
+            "left out: the default (on) applies"
+        );
+        let off =
+            Scenario::from_resolved_toml(&format!("{base}[realtime]\npm_qos = false\n")).unwrap();
+        assert_eq!(off.realtime.pm_qos, Some(false));
+        // The resolved file writes it back.
+        assert_eq!(
+            Scenario::from_resolved_toml(&off.to_toml())
+                .unwrap()
+                .realtime,
+            off.realtime
+        );
+        assert!(
+            Scenario::from_resolved_toml(&format!("{base}[realtime]\npm_qoss = false\n")).is_err()
+        );
+    }
+}
