@@ -10,12 +10,11 @@
 //!
 //! What it costs: with the limit at 0 no CPU may enter an idle state with any exit latency, so idle CPUs poll
 //! instead of halting: more power drawn, and no core ever really idles for as long as a run or bench holds
-//! it (the limit is machine-wide, not per CPU). What it buys, measured on the project's 2-core VM
-//! (cpuidle driver haltpoll): a bare 10 kHz loop's wake-up median from 33 to 19 us, p99 from 87-123 to 44-46
+//! it (the limit is machine-wide, not per CPU). What it buys, measured on the project's 2-core VM: a bare 10 kHz loop's wake-up median from 33 to 19 us, p99 from 87-123 to 44-46
 //! us, missed periods from 222-704 to 34-37 of 20,000.
 //!
-//! Acquiring never fails the caller: a refused request (no rights, file missing) is a report with the error,
-//! one warning line, and the run goes on without it.
+//! Acquiring never fails the caller: a refused request (no rights, file missing) is a report with the error
+//! and a one-line [`PmQos::warning`] for the caller to print, and the run goes on without it.
 
 use std::fs::File;
 use std::io::Write;

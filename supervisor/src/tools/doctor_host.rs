@@ -174,8 +174,15 @@ pub fn rt_group_sched_item(
         (on || off).then(|| (on, path.clone()))
     });
     let root_file = Path::new("/sys/fs/cgroup/cpu/cpu.rt_runtime_us").exists();
-    let boot_off = std::fs::read_to_string("/proc/cmdline")
-        .is_ok_and(|c| c.split_whitespace().any(|w| w == "rt_group_sched=0"));
+    // Kernels with CONFIG_RT_GROUP_SCHED_DEFAULT_DISABLED need rt_group_sched=1 at boot; any can be turned
+    // off with rt_group_sched=0.
+    let cmdline = std::fs::read_to_string("/proc/cmdline").unwrap_or_default();
+    let boot = |w: &str| cmdline.split_whitespace().any(|x| x == w);
+    let default_off = config.is_some_and(|(text, _)| {
+        text.lines()
+            .any(|l| l.trim() == "CONFIG_RT_GROUP_SCHED_DEFAULT_DISABLED=y")
+    });
+    let boot_off = boot("rt_group_sched=0") || (default_off && !boot("rt_group_sched=1"));
     let on = match &configured {
         Some((on, _)) => Some(*on && !boot_off),
         None if root_file || cgroup_rt_runtime_us.is_some() => Some(true),
@@ -206,7 +213,7 @@ pub fn rt_group_sched_item(
         (Some(false), _) => item(
             "rt_group_sched",
             Verdict::Ok,
-            format!("off ({source}{})", if boot_off { ", rt_group_sched=0 at boot" } else { "" }),
+            format!("off ({source}{})", if boot_off { ", disabled at boot" } else { "" }),
             Some(throttle.into()),
         ),
         (None, _) => item("rt_group_sched", Verdict::Unavailable, format!("unknown ({source})"), None),
