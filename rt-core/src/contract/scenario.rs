@@ -76,6 +76,8 @@ pub struct Scenario {
     #[serde(default)]
     pub timing: Timing,
     #[serde(default)]
+    pub realtime: Realtime,
+    #[serde(default)]
     pub expect: Expect,
     /// The interlock policy (thresholds per layer, grace period, re-arm, scenario resets).
     #[serde(default)]
@@ -272,6 +274,17 @@ pub struct Timing {
     /// The plant's stall policy in real time: "re-anchor" or "catch-up".
     #[serde(default)]
     pub plant_stall_policy: Option<String>,
+}
+
+/// How a real-time run treats the host (`eha run`, `eha soak`; lockstep and `eha sim` ignore it). A
+/// command-line flag overrides each key.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Realtime {
+    /// Hold the PM QoS request `/dev/cpu_dma_latency` = 0 us while the run goes (left out: true). Costs power:
+    /// idle CPUs poll instead of halting. `--no-pm-qos` turns it off whatever this says.
+    #[serde(default)]
+    pub pm_qos: Option<bool>,
 }
 
 /// Whether the interlock must trip.
@@ -734,4 +747,32 @@ fn overrides(
     })?;
     base.with_overrides(&text)
         .map_err(|source| ScenarioError::Params { section, source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_realtime_section_is_optional_and_checked() {
+        let base = "name = \"x\"\nduration_s = 1.0\n";
+        let s = Scenario::from_resolved_toml(base).unwrap();
+        assert_eq!(
+            s.realtime.pm_qos, None,
+            "left out: the default (on) applies"
+        );
+        let off =
+            Scenario::from_resolved_toml(&format!("{base}[realtime]\npm_qos = false\n")).unwrap();
+        assert_eq!(off.realtime.pm_qos, Some(false));
+        // The resolved file writes it back.
+        assert_eq!(
+            Scenario::from_resolved_toml(&off.to_toml())
+                .unwrap()
+                .realtime,
+            off.realtime
+        );
+        assert!(
+            Scenario::from_resolved_toml(&format!("{base}[realtime]\npm_qoss = false\n")).is_err()
+        );
+    }
 }
