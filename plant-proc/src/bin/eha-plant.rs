@@ -5,8 +5,8 @@
 //! command), integrate [t_k, t_{k+1}), write the record. After publishing y_k it notifies `sample-ready`,
 //! which releases the controller (above it on its CPU in real time: it preempts the plant there and then).
 //! Real time paces it with the executor, the leader's loop (re-anchor on a host stall by default); a wake a
-//! period or more late while the controller was still computing past the release is the controller's
-//! overrun (`peer_overrun_stalls`), not a host stall. Lockstep waits for each command, a short spin then a
+//! period or more late, or a tick that ends after the next release, while the controller was still
+//! computing past the release is the controller's overrun (`peer_misses`), not a host stall nor the plant's. Lockstep waits for each command, a short spin then a
 //! block on `command-ready`, with a bounded timeout.
 
 use latency::LatencyHist;
@@ -336,7 +336,10 @@ fn run_realtime(
         if k % STATUS_EVERY_TICKS == 0 {
             publish_counters(ports, side, &exec, &peer, &tick)?;
         }
-        exec.finish(&tick);
+        // u_k was computed inside this tick (the controller preempts the plant at the notification): a
+        // tick that ends past the next release while the controller computed there is its overrun.
+        let answer = ports.commands.peek_tick(k).map_err(|e| e.to_string())?;
+        exec.finish_after_peer(&tick, answer.map(|c| c.publish_ns));
     }
     fill_counters(ports, side, &exec, &peer);
     ports.status.msg.exec_ns_max = exec.exec_hist().summary().max_ns;
@@ -401,7 +404,7 @@ fn fill_counters(
     s.miss_run = exec.miss_run();
     s.stalls = c.stalls - peer.count;
     s.stall_ns_total = c.stall_ns_total - peer.ns_total;
-    s.peer_overrun_stalls = peer.count;
+    s.peer_misses = peer.count + c.peer_overruns;
     s.wake_latency_ns_max = c.wake_latency_ns_max;
 }
 

@@ -279,10 +279,11 @@ payload! {
         pub safe_reason: u32,
         /// The newest interlock `reset_seq` the process applied (low 32 bits).
         pub reset_seq_seen: u32,
-        /// Plant: wake-ups a period or more late while the controller was still computing past the plant's
-        /// release (above the plant on its CPU, an overrunning controller freezes it): the controller's
-        /// overruns as the plant saw them, counted here and not among the host `stalls`. Controller: 0.
-        pub peer_overrun_stalls: u64,
+        /// Plant: periods it missed because the controller computed past the plant's release (above the
+        /// plant on its CPU, an overrunning controller freezes it): wakes a period or more late and ticks
+        /// that ended after the next release only because of it. The controller's overruns as the plant saw
+        /// them, counted here and not among the plant's `stalls` or `overruns`. Controller: 0.
+        pub peer_misses: u64,
         /// Controller: its newest wake-up lateness, from the sample's publication to its compute start, ns
         /// (the plant: 0; its own lateness is `wake_latency_ns_last`).
         pub follow_latency_ns_last: u64,

@@ -176,6 +176,9 @@ pub struct Counters {
     pub overruns: u64,
     /// Longest wake-up latency so far, ns.
     pub wake_latency_ns_max: u64,
+    /// Ticks that ran past the next release only because a peer computed past it
+    /// ([`Executor::finish_after_peer`]).
+    pub peer_overruns: u64,
 }
 
 impl Counters {
@@ -213,6 +216,9 @@ pub enum TickOutcome {
     OnTime,
     /// Started before the next release and ended after it.
     Overrun,
+    /// Ended after the next release only because a higher-priority peer on the same CPU computed past it
+    /// inside the tick ([`Executor::finish_after_peer`]): the peer's overrun, not this loop's.
+    PeerOverrun,
 }
 
 impl<C: Clock> Executor<C> {
@@ -372,6 +378,24 @@ impl<C: Clock> Executor<C> {
             _pad: 0,
         });
         outcome
+    }
+
+    /// Ends `tick` like [`finish`](Self::finish), knowing that a higher-priority peer on the same CPU
+    /// computed inside it until `peer_end_ns`: a tick that ran past the next release while the peer was
+    /// still computing there is the peer's overrun ([`TickOutcome::PeerOverrun`], counted in
+    /// `peer_overruns`), not this loop's.
+    pub fn finish_after_peer(&mut self, tick: &Tick, peer_end_ns: Option<u64>) -> TickOutcome {
+        let next_release = self.timeline.release_ns(tick.index + 1);
+        let peer_late = peer_end_ns.is_some_and(|e| e > next_release);
+        let (overruns, miss_run) = (self.counters.overruns, self.miss_run);
+        let out = self.finish(tick);
+        if out == TickOutcome::Overrun && peer_late {
+            self.counters.overruns = overruns;
+            self.miss_run = miss_run;
+            self.counters.peer_overruns += 1;
+            return TickOutcome::PeerOverrun;
+        }
+        out
     }
 
     /// Overruns in a row up to the newest finished tick (0 when it made its deadline).

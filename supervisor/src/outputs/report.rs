@@ -90,8 +90,8 @@ pub struct Counters {
     pub overruns: u64,
     /// The controller's ticks whose compute ended after the plant's next release.
     pub controller_overruns: u64,
-    /// The plant's wakes a period or more late while the controller computed past the release: the
-    /// controller's overruns as the plant saw them, not host stalls.
-    pub plant_stalls_by_controller: u64,
+    /// The plant's periods missed because the controller computed past the plant's release (late wakes and
+    /// ticks ending late): the controller's overruns as the plant saw them, not host stalls nor the plant's.
+    pub plant_misses_by_controller: u64,
     pub dropped_records: u64,
 }

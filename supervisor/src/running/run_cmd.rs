@@ -755,7 +755,7 @@ pub fn run_with(
         stall_ns_total: final_plant.stall_ns_total + final_control.stall_ns_total,
         overruns: final_plant.overruns + final_control.overruns,
         controller_overruns: final_control.overruns,
-        plant_stalls_by_controller: final_plant.peer_overrun_stalls,
+        plant_misses_by_controller: final_plant.peer_misses,
         dropped_records: dropped,
     };
     report.timing = serde_json::json!({
@@ -833,7 +833,7 @@ fn status_json(s: &StatusV3, exit: &str) -> serde_json::Value {
         "overruns": s.overruns,
         "stalls": s.stalls,
         "stall_ns_total": s.stall_ns_total,
-        "peer_overrun_stalls": s.peer_overrun_stalls,
+        "peer_misses": s.peer_misses,
         "exec_ns_max": s.exec_ns_max,
         "wake_latency_ns_max": s.wake_latency_ns_max,
         "records_written": s.records_written,
