@@ -309,7 +309,7 @@ fn spin_wait_on_a_logical_clock_is_a_sleep() {
 }
 
 #[test]
-fn an_overrun_made_by_a_peer_computing_past_the_release_is_the_peers() {
+fn an_overrun_made_by_the_time_a_peer_held_the_cpu_is_the_peers() {
     use rt_core::exec::executor::TickOutcome;
     let clock = LogicalClock::new(0);
     let cfg = ExecConfig::new(T).with_phase_ns(0);
@@ -317,19 +317,17 @@ fn an_overrun_made_by_a_peer_computing_past_the_release_is_the_peers() {
     exec.start(A, 0, Some(6));
     let mut outcomes = Vec::new();
     while let Some(tick) = exec.next_tick() {
-        let k = tick.index;
-        // Ticks 1 and 2 end 20 us past the next release; in tick 1 the peer computed until 10 us past it
-        // (its overrun), in tick 2 it was done 30 us before it (the loop's own overrun). Tick 4 overruns
-        // with no peer answer seen.
-        let (body, peer_end) = match k {
-            1 | 2 => (T + 20_000, Some(if k == 1 { 10_000 } else { -30_000i64 })),
-            4 => (T + 5_000, None),
-            _ => (10_000, Some(-80_000)),
+        // (body, time the peer held the CPU inside it). Tick 1 ends 20 us past the next release, 30 us of it
+        // the peer's; tick 2 (it starts 20 us late) ends 40 us past, of which only 30 us the peer's; tick 4
+        // overruns with no peer.
+        let (body, held) = match tick.index {
+            1 => (T + 20_000, 30_000),
+            2 => (T + 20_000, 30_000),
+            4 => (T + 5_000, 0),
+            _ => (10_000, 5_000),
         };
         clock.advance(body);
-        let next_release = tick.release_ns + T;
-        let peer = peer_end.map(|d| (next_release as i64 + d) as u64);
-        outcomes.push(exec.finish_after_peer(&tick, peer));
+        outcomes.push(exec.finish_after_peer(&tick, held));
     }
     assert_eq!(
         outcomes,

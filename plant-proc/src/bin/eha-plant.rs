@@ -5,8 +5,9 @@
 //! command), integrate [t_k, t_{k+1}), write the record. After publishing y_k it notifies `sample-ready`,
 //! which releases the controller (above it on its CPU in real time: it preempts the plant there and then).
 //! Real time paces it with the executor, the leader's loop (re-anchor on a host stall by default); a wake a
-//! period or more late, or a tick that ends after the next release, while the controller was still
-//! computing past the release is the controller's overrun (`peer_misses`), not a host stall nor the plant's. Lockstep waits for each command, a short spin then a
+//! period or more late while the controller was still computing past the release, and a tick that ends
+//! after the next release only because of the time the controller held the CPU inside it, are the
+//! controller's (`peer_misses`), not host stalls nor the plant's overruns. Lockstep waits for each command, a short spin then a
 //! block on `command-ready`, with a bounded timeout.
 
 use latency::LatencyHist;
@@ -78,6 +79,7 @@ fn run() -> Result<(), String> {
             ProcessRole::Plant,
         ),
         safe: false,
+        controller_held_ns: 0,
     };
 
     ports.connect(cfg.start_timeout_ns).map_err(e)?;
@@ -108,6 +110,9 @@ struct Ports {
     status: StatusOut,
     /// The plant is in the safe state (the newest tick).
     safe: bool,
+    /// How long the newest notification took: the controller, above the plant on its CPU, runs its whole
+    /// cycle inside it (ns).
+    controller_held_ns: u64,
 }
 
 impl Ports {
@@ -178,6 +183,7 @@ fn publish_sample(
     k: u64,
     release_ns: u64,
 ) -> Result<(), String> {
+    ports.controller_held_ns = 0;
     // A `sample_loss` on the sensors channel: the plant drops y_k (in every mode).
     if side.plan().sample_lost(k) {
         return Ok(());
@@ -189,10 +195,10 @@ fn publish_sample(
         .counted(|| sensors.send(&y))
         .map_err(|e| e.to_string())?;
     let ready = &mut ports.sample_ready;
-    ports
-        .status
-        .counted(|| ready.notify())
-        .map_err(|e| e.to_string())
+    let t0 = MonotonicClock.now_ns();
+    let r = ports.status.counted(|| ready.notify());
+    ports.controller_held_ns = MonotonicClock.now_ns().saturating_sub(t0);
+    r.map_err(|e| e.to_string())
 }
 
 fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Result<(), String> {
@@ -336,10 +342,9 @@ fn run_realtime(
         if k % STATUS_EVERY_TICKS == 0 {
             publish_counters(ports, side, &exec, &peer, &tick)?;
         }
-        // u_k was computed inside this tick (the controller preempts the plant at the notification): a
-        // tick that ends past the next release while the controller computed there is its overrun.
-        let answer = ports.commands.peek_tick(k).map_err(|e| e.to_string())?;
-        exec.finish_after_peer(&tick, answer.map(|c| c.publish_ns));
+        // The controller answered y_k inside this tick (it preempts the plant at the notification): the
+        // time it held the CPU is not the plant's.
+        exec.finish_after_peer(&tick, ports.controller_held_ns);
     }
     fill_counters(ports, side, &exec, &peer);
     ports.status.msg.exec_ns_max = exec.exec_hist().summary().max_ns;

@@ -176,7 +176,7 @@ pub struct Counters {
     pub overruns: u64,
     /// Longest wake-up latency so far, ns.
     pub wake_latency_ns_max: u64,
-    /// Ticks that ran past the next release only because a peer computed past it
+    /// Ticks that ran past the next release only because of the time a peer held the CPU inside them
     /// ([`Executor::finish_after_peer`]).
     pub peer_overruns: u64,
 }
@@ -216,8 +216,8 @@ pub enum TickOutcome {
     OnTime,
     /// Started before the next release and ended after it.
     Overrun,
-    /// Ended after the next release only because a higher-priority peer on the same CPU computed past it
-    /// inside the tick ([`Executor::finish_after_peer`]): the peer's overrun, not this loop's.
+    /// Ended after the next release only because of the time a higher-priority peer on the same CPU held
+    /// the CPU inside the tick ([`Executor::finish_after_peer`]): the peer's, not this loop's overrun.
     PeerOverrun,
 }
 
@@ -356,18 +356,31 @@ impl<C: Clock> Executor<C> {
     /// Ends `tick`: records its execution time and its cycle record, counts an overrun (and the run of
     /// overruns in a row), and says how the tick ended.
     pub fn finish(&mut self, tick: &Tick) -> TickOutcome {
+        self.finish_after_peer(tick, 0)
+    }
+
+    /// Ends `tick` like [`finish`](Self::finish), knowing that a higher-priority peer on the same CPU held
+    /// the CPU for `peer_held_ns` inside it (the controller, released by this loop's sample, preempts it at
+    /// the notification): a tick that ran past the next release but would have ended by it without the
+    /// peer's time is the peer's miss ([`TickOutcome::PeerOverrun`], counted in `peer_overruns`), not an
+    /// overrun of this loop.
+    pub fn finish_after_peer(&mut self, tick: &Tick, peer_held_ns: u64) -> TickOutcome {
         let end = self.clock.now_ns();
         self.exec_hist.record(end.saturating_sub(tick.wake_ns));
         let mut f = self.pending_flags;
         self.pending_flags = 0;
-        let outcome = if is_overrun(tick.wake_ns, end, self.timeline.release_ns(tick.index + 1)) {
+        let next_release = self.timeline.release_ns(tick.index + 1);
+        let outcome = if !is_overrun(tick.wake_ns, end, next_release) {
+            self.miss_run = 0;
+            TickOutcome::OnTime
+        } else if peer_held_ns > 0 && end.saturating_sub(peer_held_ns) <= next_release {
+            self.counters.peer_overruns += 1;
+            TickOutcome::PeerOverrun
+        } else {
             self.counters.overruns += 1;
             self.miss_run += 1;
             f |= flags::OVERRUN;
             TickOutcome::Overrun
-        } else {
-            self.miss_run = 0;
-            TickOutcome::OnTime
         };
         self.records.push(CycleRecord {
             tick: tick.index,
@@ -378,24 +391,6 @@ impl<C: Clock> Executor<C> {
             _pad: 0,
         });
         outcome
-    }
-
-    /// Ends `tick` like [`finish`](Self::finish), knowing that a higher-priority peer on the same CPU
-    /// computed inside it until `peer_end_ns`: a tick that ran past the next release while the peer was
-    /// still computing there is the peer's overrun ([`TickOutcome::PeerOverrun`], counted in
-    /// `peer_overruns`), not this loop's.
-    pub fn finish_after_peer(&mut self, tick: &Tick, peer_end_ns: Option<u64>) -> TickOutcome {
-        let next_release = self.timeline.release_ns(tick.index + 1);
-        let peer_late = peer_end_ns.is_some_and(|e| e > next_release);
-        let (overruns, miss_run) = (self.counters.overruns, self.miss_run);
-        let out = self.finish(tick);
-        if out == TickOutcome::Overrun && peer_late {
-            self.counters.overruns = overruns;
-            self.miss_run = miss_run;
-            self.counters.peer_overruns += 1;
-            return TickOutcome::PeerOverrun;
-        }
-        out
     }
 
     /// Overruns in a row up to the newest finished tick (0 when it made its deadline).

@@ -185,19 +185,6 @@ impl<T: Payload + Ticked> TickSubscriber<T> {
         Ok(newest)
     }
 
-    /// Drains the queue into the stash and returns the sample of tick `k` if it is there, consuming nothing
-    /// (a later [`take_tick`](Self::take_tick) still finds it). Never waits, allocates nothing.
-    pub fn peek_tick(&mut self, k: u64) -> Result<Option<T>, IpcError> {
-        self.ingest()?;
-        Ok(self
-            .stash
-            .slots
-            .iter()
-            .flatten()
-            .find(|v| v.tick() == k)
-            .copied())
-    }
-
     /// Drains the queue into the stash and returns the newest tick available, consuming nothing.
     pub fn newest_available_tick(&mut self) -> Result<Option<u64>, IpcError> {
         self.ingest()?;
