@@ -176,3 +176,30 @@ fn run_services_creates_every_service_and_holds_them() {
     drop(services);
     assert_eq!(list_run_services(&run).unwrap(), Vec::<String>::new());
 }
+
+#[test]
+fn an_event_service_that_cannot_be_opened_or_listened_to_is_named_in_the_error() {
+    let run = run_id("event-clash");
+    let name = run.event_name(EventChannel::SampleReady);
+    // Another node holds the event service open for itself alone: opening it fails.
+    let other = RunNode::open(&run, Role::Tool).unwrap();
+    let squatter = other
+        .node()
+        .service_builder(&name.as_str().try_into().unwrap())
+        .event()
+        .max_nodes(1)
+        .create()
+        .unwrap();
+    let node = RunNode::open(&run, Role::Monitor).unwrap();
+    let err = node.listener(EventChannel::SampleReady).unwrap_err();
+    assert!(matches!(err, IpcError::EventOpen { .. }), "{err:?}");
+    assert!(err.to_string().contains(&name), "{err}");
+    drop(squatter);
+    drop(other);
+    // The one listener the service admits is taken: a second one fails, naming the service.
+    let first = node.listener(EventChannel::SampleReady).unwrap();
+    let err = node.listener(EventChannel::SampleReady).unwrap_err();
+    assert!(matches!(err, IpcError::ListenerCreate { .. }), "{err:?}");
+    assert!(err.to_string().contains(&name), "{err}");
+    drop(first);
+}

@@ -95,6 +95,18 @@ fn realtime_run_accounts_for_every_tick_and_replays_identically() {
     assert_eq!(c["dropped_records"].as_u64(), Some(0));
     assert_eq!(p["plant"]["exit"], "eha-plant exited 0");
     assert_eq!(p["control"]["exit"], "eha-control exited 0");
+    // Nothing of the run is left in iceoryx2: its services (the event services too) and its nodes.
+    let run =
+        rt_core::contract::channels::RunId::new(rt["timing"]["run_id"].as_str().unwrap()).unwrap();
+    assert_eq!(
+        rt_core::ipc::list_run_services(&run).unwrap(),
+        Vec::<String>::new(),
+        "services of run {run} left"
+    );
+    assert!(
+        rt_core::ipc::list_run_nodes(&run).unwrap().is_empty(),
+        "nodes of run {run} left"
+    );
     // Replay reproduces it, misses or not (contract 3).
     let r = run_with_timeout(eha().arg("replay").arg(&rt_dir), Duration::from_secs(120));
     assert_eq!(r.status.code(), Some(0), "{} {}", r.stdout, r.stderr);

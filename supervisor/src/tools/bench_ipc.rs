@@ -842,7 +842,7 @@ mod tests {
                     (cfg.duration_ns, cfg.slice_ns),
                     (2_000_000_000, 100_000_000)
                 );
-                assert_eq!((cfg.ping_bytes, cfg.pong_bytes), (136, 144));
+                assert_eq!((cfg.ping_bytes, cfg.pong_bytes), (136, 152));
             }
             Err(e) => assert!(e.to_string().contains("needs two CPUs"), "{e}"),
         }
