@@ -210,7 +210,7 @@ pub fn run_part(cfg: &E2eConfig, dir: &Path) -> Result<Part, CliError> {
     let wake = by("plant.wake");
     let p = cfg.period_ns as f64;
     lines.push(format!(
-        "  physics: plant tick p50 {:.1} us, p99 {:.1} us, max {:.1} us = {:.0} % / {:.0} % / {:.0} % of the {} period: {}",
+        "  plant tick (its physics and the controller's whole cycle, which preempts it at the notification) p50 {:.1} us, p99 {:.1} us, max {:.1} us = {:.0} % / {:.0} % / {:.0} % of the {} period: {}",
         exec.p50_ns as f64 / 1e3,
         exec.p99_ns as f64 / 1e3,
         exec.max_ns as f64 / 1e3,
