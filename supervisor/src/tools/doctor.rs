@@ -670,7 +670,12 @@ fn detect_preemption(release: &str, version: &str) -> Preemption {
 // ---------------------------------------------------------------------------------------------------------
 // The items
 
-fn item(name: &'static str, verdict: Verdict, value: String, note: Option<String>) -> Item {
+pub(super) fn item(
+    name: &'static str,
+    verdict: Verdict,
+    value: String,
+    note: Option<String>,
+) -> Item {
     Item {
         name,
         verdict,

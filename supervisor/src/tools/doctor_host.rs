@@ -9,7 +9,7 @@ use rt_core::contract::run_config::{Placement, RunMode};
 use rt_core::exec::pm_qos::{self, PmQosReport};
 use rt_core::exec::rt_setup::Verdict;
 
-use super::doctor::Item;
+use super::doctor::{item, Item};
 use crate::running::placement;
 
 /// `eha run`'s default plant priority (`--priority`); the controller runs one above.
@@ -18,15 +18,6 @@ const RUN_PLANT_PRIORITY: u8 = 80;
 const JIFFIES_WATCH: Duration = Duration::from_millis(200);
 /// The tick rates a kernel can be built with.
 const KNOWN_HZ: [u64; 4] = [100, 250, 300, 1000];
-
-fn item(name: &'static str, verdict: Verdict, value: String, note: Option<String>) -> Item {
-    Item {
-        name,
-        verdict,
-        value,
-        note,
-    }
-}
 
 /// What a run gets of the PM QoS request: `held` is the doctor's own request, made as a run makes it (held
 /// while the doctor measures its loop), `before` the value in effect before it.
