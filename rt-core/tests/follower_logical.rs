@@ -382,12 +382,11 @@ fn an_overrunning_follower_is_counted_and_its_run_of_misses_ends_on_time() {
         |k| if k == 5 || k == 6 { 3 * T / 2 } else { EXEC },
         |_| {},
     );
+    // The budget: a period from the sample's publication.
     let ov = |k: u64, start: u64| {
         let end = start + 3 * T / 2;
-        let next_release = ANCHOR + (k + 1) * T;
-        Outcome::Overrun {
-            past_ns: end - next_release,
-        }
+        let due = ANCHOR + k * T + PUB + T;
+        Outcome::Overrun { past_ns: end - due }
     };
     // y_5 at 5 T + PUB, ends 6.7 T: y_6 is already there (6.2 T) and starts at once, ends 8.2 T: y_7 (7.2 T)
     // skipped, y_8 (8.2 T) answered.

@@ -5,7 +5,7 @@
 //! section 2): the plant publishes y_k and notifies `sample-ready`; the controller, blocked on it (`ppoll`
 //! with a CLOCK_MONOTONIC deadline), wakes, takes the newest sample, computes u_k and publishes it. In real
 //! time it runs above the plant on the plant's CPU, so it preempts the plant at the notification. The cycle
-//! (skips after its own stall, the silent plant, overruns against the plant's next release) is rt-core's
+//! (skips after its own stall, the silent plant, overruns past a period from the sample) is rt-core's
 //! [`Follower`], tested on a logical clock; this file only connects it to the channels and the controller.
 //!
 //! Faults of the scenario's plan (`ProcessFaultPlan`) that the controller's end of a channel suffers are
@@ -51,7 +51,8 @@ const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// Lockstep: poll for the peer's sample this long before blocking on its notification (normal priority,
 /// a CPU of its own).
 const LOCKSTEP_SPIN_NS: u64 = 50_000;
-/// Real time: an injected overrun computes until this fraction of T past the plant's next release.
+/// Real time: an injected overrun computes until this fraction of T past its budget (a period from the
+/// sample's publication, which is past the plant's next release).
 const OVERRUN_PAST_DIV: u64 = 4;
 /// Commands held back by a `sample_delay` (at most 100 ticks of delay, one command a tick).
 const DELAY_QUEUE: usize = 128;
@@ -604,7 +605,7 @@ fn answer(
     if plan.overrun_at(k) {
         // A real overrun: bounded busy work past the plant's next release. The plant, below on this CPU, is
         // frozen meanwhile and sees the controller computing when it should have woken.
-        let until = y.release_ns + period_ns + period_ns / OVERRUN_PAST_DIV;
+        let until = y.publish_ns.max(y.release_ns) + period_ns + period_ns / OVERRUN_PAST_DIV;
         while MonotonicClock.now_ns() < until {
             std::hint::spin_loop();
         }

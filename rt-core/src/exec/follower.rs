@@ -27,9 +27,10 @@
 //! tick n + N (as the plant's watchdog counts: trip = fault + N - 1). Before the first sample nothing is
 //! stale (start-up is not staleness).
 //!
-//! [`Follower::finish`] ends the tick: execution time, and an overrun when the compute ended after the
-//! leader's next release (`release + T`); with the follower above the leader on one CPU an overrun freezes
-//! the leader too, which is why the leader's stall attribution asks for the compute interval.
+//! [`Follower::finish`] ends the tick: execution time, and an overrun when the compute ended more than a
+//! period after the sample's publication (`publish + T`: a leader that woke and published late does not make
+//! the follower overrun); with the follower above the leader on one CPU an overrun freezes the leader too,
+//! which is why the leader's stall attribution asks for the compute interval.
 
 use latency::hist::LatencyHist;
 
@@ -141,7 +142,7 @@ pub struct FollowerCounters {
     pub answered: u64,
     /// Ticks jumped over (never answered) before an answered one.
     pub skips: u64,
-    /// Ticks whose compute ended after the leader's next release.
+    /// Ticks whose compute ended more than a period after the sample's publication.
     pub overruns: u64,
     /// Overruns in a row up to the newest answered tick.
     pub miss_run: u64,
@@ -276,20 +277,21 @@ impl<C: Clock> Follower<C> {
         }
     }
 
-    /// Ends the answered tick at the clock's now: execution time, overrun against the leader's next release.
+    /// Ends the answered tick at the clock's now: execution time, and an overrun when it ended more than a
+    /// period after the sample's publication.
     pub fn finish(&mut self) -> Outcome {
         let Some(r) = self.current.take() else {
             return Outcome::OnTime;
         };
         let end = self.clock.now_ns();
         self.exec_hist.record(end.saturating_sub(r.start_ns));
-        let next_release = r.arrival.release_ns + self.cfg.period_ns;
-        if end > next_release {
+        // The follower's budget: one period from the sample's publication (never before the leader's next
+        // release). A leader that published late does not make the follower overrun.
+        let due = r.arrival.publish_ns.max(r.arrival.release_ns) + self.cfg.period_ns;
+        if end > due {
             self.counters.overruns += 1;
             self.counters.miss_run += 1;
-            Outcome::Overrun {
-                past_ns: end - next_release,
-            }
+            Outcome::Overrun { past_ns: end - due }
         } else {
             self.counters.miss_run = 0;
             Outcome::OnTime

@@ -88,7 +88,7 @@ pub struct Counters {
     pub stalls: u64,
     pub stall_ns_total: u64,
     pub overruns: u64,
-    /// The controller's ticks whose compute ended after the plant's next release.
+    /// The controller's ticks whose compute ended more than a period after the sample's publication.
     pub controller_overruns: u64,
     /// The plant's periods missed because the controller computed past the plant's release (late wakes and
     /// ticks ending late): the controller's overruns as the plant saw them, not host stalls nor the plant's.
