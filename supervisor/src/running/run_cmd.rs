@@ -343,8 +343,13 @@ pub fn run_with(
 
     // The processes' files; each must read back exactly as the supervisor has it.
     let write = |name: &str, text: &str| -> Result<String, CliError> {
+        // Written to a temporary name and renamed: a tool that polls for the file (pids.json) never
+        // reads it half-written.
         let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))?;
+        let tmp = dir.join(format!(".{name}.tmp"));
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, &p))
+            .map_err(|e| CliError::infra(format!("{}: {e}", p.display())))?;
         Ok(p.display().to_string())
     };
     let scenario_file = write("scenario.toml", &l.scenario.to_toml())?;
