@@ -10,8 +10,10 @@ use std::fmt;
 pub enum DurationError {
     #[error("empty duration (write e.g. 100us, 500ms, 10s, 1h)")]
     Empty,
-    #[error("'{0}' has no unit (write e.g. 100us, 500ms, 10s, 1h; units ns, us, ms, s, min, h)")]
+    #[error("'{0}' has no unit: write {0}s, {0}ms or {0}us (units ns, us, ms, s, min, h)")]
     NoUnit(String),
+    #[error("'{0}' is negative (a duration is 0 or more, e.g. 100us, 500ms, 10s)")]
+    Negative(String),
     #[error("'{0}': unknown unit (units ns, us, ms, s, min, h)")]
     UnknownUnit(String),
     #[error("'{0}' is not a number followed by a unit (e.g. 100us, 500ms, 10s, 1h)")]
@@ -38,10 +40,16 @@ pub fn parse_duration_ns(text: &str) -> Result<u64, DurationError> {
     if s.is_empty() {
         return Err(DurationError::Empty);
     }
+    if s.starts_with('-') {
+        return Err(DurationError::Negative(s.to_string()));
+    }
     let split = s
         .find(|c: char| !(c.is_ascii_digit() || c == '.'))
         .ok_or_else(|| DurationError::NoUnit(s.to_string()))?;
     let (num, unit) = s.split_at(split);
+    if num.is_empty() {
+        return Err(DurationError::Malformed(s.to_string()));
+    }
     let unit = unit.trim();
     let scale = UNITS
         .iter()
@@ -145,7 +153,16 @@ mod tests {
             parse_duration_ns("1.2.3s"),
             Err(DurationError::Malformed(_))
         ));
-        assert!(parse_duration_ns("-5s").is_err());
+        assert!(matches!(
+            parse_duration_ns("-5s"),
+            Err(DurationError::Negative(_))
+        ));
+        assert!(
+            DurationError::NoUnit("10".into())
+                .to_string()
+                .contains("no unit: write 10s"),
+            "a number without its unit says which to write"
+        );
         assert!(matches!(
             parse_duration_ns("99999999999999999999h"),
             Err(DurationError::Overflow(_))

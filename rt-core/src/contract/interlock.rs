@@ -110,38 +110,42 @@ pub fn ms_to_ticks(ms: u32, period_ns: u64) -> u64 {
         .max(1)
 }
 
+/// The integer keys of the policy and their valid ranges (inclusive): the one table `validate` checks
+/// and scenario errors quote.
+pub const BOUNDS: [(&str, u32, u32); 9] = [
+    ("watchdog_ticks", 2, 10_000),
+    ("stale_sample_ticks", 2, 10_000),
+    ("heartbeat_deadline_ms", 1, 60_000),
+    ("supervisor_deadline_ms", 1, 60_000),
+    ("overrun_grace_ms", 0, 3_600_000),
+    ("overrun_consecutive_max", 1, 1_000_000),
+    ("overrun_window_ms", 1, 3_600_000),
+    ("overrun_window_max", 1, 100_000_000),
+    ("rearm_after_ms", 0, 3_600_000),
+];
+
 impl InterlockPolicy {
+    /// The value of one of the [`BOUNDS`] keys (0 for any other name).
+    fn bounded(&self, name: &str) -> u32 {
+        match name {
+            "watchdog_ticks" => self.watchdog_ticks,
+            "stale_sample_ticks" => self.stale_sample_ticks,
+            "heartbeat_deadline_ms" => self.heartbeat_deadline_ms,
+            "supervisor_deadline_ms" => self.supervisor_deadline_ms,
+            "overrun_grace_ms" => self.overrun_grace_ms,
+            "overrun_consecutive_max" => self.overrun_consecutive_max,
+            "overrun_window_ms" => self.overrun_window_ms,
+            "overrun_window_max" => self.overrun_window_max,
+            "rearm_after_ms" => self.rearm_after_ms,
+            _ => 0,
+        }
+    }
+
     /// Checks every value against its range (`duration_s`: the run's length, for the reset times).
     pub fn validate(&self, duration_s: f64) -> Result<(), PolicyError> {
-        within("watchdog_ticks", self.watchdog_ticks, 2, 10_000)?;
-        within("stale_sample_ticks", self.stale_sample_ticks, 2, 10_000)?;
-        within(
-            "heartbeat_deadline_ms",
-            self.heartbeat_deadline_ms,
-            1,
-            60_000,
-        )?;
-        within(
-            "supervisor_deadline_ms",
-            self.supervisor_deadline_ms,
-            1,
-            60_000,
-        )?;
-        within("overrun_grace_ms", self.overrun_grace_ms, 0, 3_600_000)?;
-        within(
-            "overrun_consecutive_max",
-            self.overrun_consecutive_max,
-            1,
-            1_000_000,
-        )?;
-        within("overrun_window_ms", self.overrun_window_ms, 1, 3_600_000)?;
-        within(
-            "overrun_window_max",
-            self.overrun_window_max,
-            1,
-            100_000_000,
-        )?;
-        within("rearm_after_ms", self.rearm_after_ms, 0, 3_600_000)?;
+        for (name, lo, hi) in BOUNDS {
+            within(name, self.bounded(name), lo, hi)?;
+        }
         let mut prev = -1.0;
         for (i, &t) in self.resets_s.iter().enumerate() {
             if !t.is_finite() || t < 0.0 || t > duration_s || t <= prev {

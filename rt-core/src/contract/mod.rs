@@ -7,3 +7,4 @@ pub mod payloads;
 pub mod process_faults;
 pub mod run_config;
 pub mod scenario;
+pub mod scenario_check;

@@ -32,13 +32,13 @@ pub enum ParamError {
         expected: &'static str,
         found: &'static str,
     },
-    #[error("parameter `{path}` = {value} is not a finite number (valid: {range})")]
+    #[error("parameter `{path}` = {} is not a finite number (valid: {range})", fmt_num(*.value))]
     NotFinite {
         path: String,
         value: f64,
         range: String,
     },
-    #[error("parameter `{path}` = {value} is out of range (valid: {range})")]
+    #[error("parameter `{path}` = {} is out of range (valid: {range})", fmt_num(*.value))]
     OutOfRange {
         path: String,
         value: f64,
@@ -112,7 +112,9 @@ impl Range {
     }
 }
 
-fn fmt_num(x: f64) -> String {
+/// A number as messages print it: plain, or with an exponent when very large or small (`1e300`, never
+/// 301 digits).
+pub fn fmt_num(x: f64) -> String {
     if x != 0.0 && (x.abs() >= 1e6 || x.abs() < 1e-3) {
         format!("{x:e}")
     } else {
@@ -530,6 +532,38 @@ impl EhaParams {
         check_shape(&default_table(), &over, "", false)?;
         merge(&mut table, over);
         from_table(table)
+    }
+
+    /// The valid range of the numeric key `path` (`hydraulic.bulk_modulus_pa`) as its errors print it, found by
+    /// asking [`EhaParams::validate`] itself about an invalid value of that key (so it cannot drift from the
+    /// check); `None` for a key that is not a number with a range.
+    pub fn range_text(path: &str) -> Option<String> {
+        let base = EhaParams::nominal();
+        for probe in [
+            toml::Value::Float(f64::NAN),
+            toml::Value::Integer(0),
+            toml::Value::Integer(i64::from(u32::MAX)),
+        ] {
+            let mut value = probe;
+            for part in path.rsplit('.') {
+                let mut t = toml::Table::new();
+                t.insert(part.to_string(), value);
+                value = toml::Value::Table(t);
+            }
+            let Ok(text) = toml::to_string(&value) else {
+                return None;
+            };
+            match base.with_overrides(&text) {
+                Err(ParamError::NotFinite { path: p, range, .. })
+                | Err(ParamError::OutOfRange { path: p, range, .. })
+                    if p == path =>
+                {
+                    return Some(range)
+                }
+                _ => {}
+            }
+        }
+        None
     }
 
     /// The set written as a TOML file (without the comments of the default file).

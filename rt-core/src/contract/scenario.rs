@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::params::{check, EhaParams, ParamError, Range};
+use super::params::{EhaParams, ParamError};
 
 /// Why a scenario was refused. The message names the field and the valid range; the caller adds the file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -23,31 +23,18 @@ pub enum ScenarioError {
     Syntax { line: usize, message: String },
     #[error("`{path}`: {message}")]
     Field { path: String, message: String },
+    /// A value of the wrong type or an unknown key, found while reading the file's shape.
+    #[error("line {line}: `{path}`: {message}")]
+    Shape {
+        line: usize,
+        path: String,
+        message: String,
+    },
     #[error("`params.{section}`: {source}")]
     Params {
         section: &'static str,
         source: ParamError,
     },
-}
-
-fn field(path: impl Into<String>, message: impl Into<String>) -> ScenarioError {
-    ScenarioError::Field {
-        path: path.into(),
-        message: message.into(),
-    }
-}
-
-fn num(path: &str, value: f64, range: Range) -> Result<(), ScenarioError> {
-    check(path, value, range).map_err(|e| match e {
-        ParamError::NotFinite { value, range, .. } => field(
-            path,
-            format!("{value} is not a finite number (valid: {range})"),
-        ),
-        ParamError::OutOfRange { value, range, .. } => {
-            field(path, format!("{value} is out of range (valid: {range})"))
-        }
-        other => field(path, other.to_string()),
-    })
 }
 
 /// A scenario as written in its file, every optional part filled with its default on load.
@@ -343,6 +330,9 @@ pub struct Limits<'a> {
     pub travel_min_deg: f64,
     pub travel_max_deg: f64,
     pub fault_kinds: &'a [&'a str],
+    /// The magnitude check of the kinds this crate does not know (the plant's): `None` for a kind it does
+    /// not own, else whether `magnitude` is valid, the error naming the valid range.
+    pub plant_magnitude: fn(kind: &str, magnitude: f64) -> Option<Result<(), String>>,
 }
 
 impl<'a> Limits<'a> {
@@ -353,6 +343,7 @@ impl<'a> Limits<'a> {
             travel_min_deg: p.elevator.travel_min_deg,
             travel_max_deg: p.elevator.travel_max_deg,
             fault_kinds,
+            plant_magnitude: |_, _| None,
         }
     }
 }
@@ -370,20 +361,16 @@ impl Scenario {
         Self::from_toml(text, limits)
     }
 
-    /// Parses and validates a scenario's text.
+    /// Parses and validates a scenario's text: syntax (the line), shape (the field's path, its type and
+    /// its valid range or form), then values ([`Scenario::validate`]).
     pub fn from_toml(text: &str, limits: &Limits<'_>) -> Result<Scenario, ScenarioError> {
         if text.trim().is_empty() {
             return Err(ScenarioError::Empty);
         }
-        let sc: Scenario = toml::from_str(text).map_err(|e| {
-            let line = e.span().map_or(0, |s| {
-                text[..s.start.min(text.len())].matches('\n').count() + 1
-            });
-            ScenarioError::Syntax {
-                line,
-                message: e.message().replace('\n', " "),
-            }
-        })?;
+        let de = toml::Deserializer::parse(text).map_err(|e| syntax_error(text, &e))?;
+        let sc: Scenario = serde_path_to_error::deserialize(de)
+            .map_err(|e| super::scenario_check::shape_error(text, &e, limits))?;
+        super::scenario_check::refuse_conflicts(text)?;
         sc.validate(limits)?;
         Ok(sc)
     }
@@ -391,221 +378,12 @@ impl Scenario {
     /// Parses a resolved scenario that the supervisor validated and wrote (the processes' copy): the syntax
     /// and the shape are checked, the values are not checked again.
     pub fn from_resolved_toml(text: &str) -> Result<Scenario, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Syntax {
-            line: e.span().map_or(0, |s| {
-                text[..s.start.min(text.len())].matches('\n').count() + 1
-            }),
-            message: e.message().replace('\n', " "),
-        })
+        toml::from_str(text).map_err(|e| syntax_error(text, &e))
     }
 
     /// The resolved scenario (every default filled in) as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
-    }
-
-    /// Checks every value; the first failure names the field and the valid range.
-    pub fn validate(&self, lim: &Limits<'_>) -> Result<(), ScenarioError> {
-        if self.name.is_empty()
-            || self.name.len() > 64
-            || !self
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-        {
-            return Err(field(
-                "name",
-                format!("'{}': 1 to 64 letters, digits, '-' or '_'", self.name),
-            ));
-        }
-        num(
-            "duration_s",
-            self.duration_s,
-            Range::above(0.0, DURATION_MAX_S),
-        )?;
-        let alt = Range::within(0.0, lim.altitude_max_m);
-        let spd = Range::within(0.0, lim.airspeed_max_kmh);
-        num("flight.altitude_m", self.flight.altitude_m, alt)?;
-        num("flight.airspeed_kmh", self.flight.airspeed_kmh, spd)?;
-        let mut prev_t = -1.0;
-        for (i, p) in self.flight.profile.iter().enumerate() {
-            let at = |f: &str| format!("flight.profile[{i}].{f}");
-            num(&at("t_s"), p.t_s, Range::within(0.0, self.duration_s))?;
-            if i == 0 && p.t_s != 0.0 {
-                return Err(field(
-                    at("t_s"),
-                    "the first profile point must be at t_s = 0",
-                ));
-            }
-            if p.t_s <= prev_t {
-                return Err(field(
-                    at("t_s"),
-                    "profile points must be in increasing time",
-                ));
-            }
-            prev_t = p.t_s;
-            num(&at("altitude_m"), p.altitude_m, alt)?;
-            num(&at("airspeed_kmh"), p.airspeed_kmh, spd)?;
-        }
-        let travel = Range::within(lim.travel_min_deg, lim.travel_max_deg);
-        num("setpoint.initial_deg", self.setpoint.initial_deg, travel)?;
-        let mut prev_end = 0.0;
-        for (i, s) in self.setpoint.segments.iter().enumerate() {
-            let at = |f: &str| format!("setpoint.segments[{i}].{f}");
-            let time = Range::within(0.0, self.duration_s);
-            num(&at("t_s"), s.t_s(), time)?;
-            if s.t_s() < prev_end {
-                return Err(field(
-                    at("t_s"),
-                    format!(
-                        "{} starts before the previous segment ends ({prev_end} s): segments are in time order",
-                        s.t_s()
-                    ),
-                ));
-            }
-            match s {
-                Segment::Step { target_deg, .. } => {
-                    num(&at("target_deg"), *target_deg, travel)?;
-                    prev_end = s.t_s();
-                }
-                Segment::Ramp {
-                    duration_s,
-                    target_deg,
-                    ..
-                } => {
-                    num(
-                        &at("duration_s"),
-                        *duration_s,
-                        Range::above(0.0, DURATION_MAX_S),
-                    )?;
-                    num(&at("target_deg"), *target_deg, travel)?;
-                    prev_end = s.t_s() + duration_s;
-                }
-                Segment::Sine {
-                    duration_s,
-                    centre_deg,
-                    amplitude_deg,
-                    frequency_hz,
-                    ..
-                } => {
-                    num(
-                        &at("duration_s"),
-                        *duration_s,
-                        Range::above(0.0, DURATION_MAX_S),
-                    )?;
-                    num(
-                        &at("frequency_hz"),
-                        *frequency_hz,
-                        Range::above(0.0, 1000.0),
-                    )?;
-                    oscillation(&at, *centre_deg, *amplitude_deg, lim)?;
-                    prev_end = s.t_s() + duration_s;
-                }
-                Segment::Chirp {
-                    duration_s,
-                    centre_deg,
-                    amplitude_deg,
-                    f0_hz,
-                    f1_hz,
-                    ..
-                } => {
-                    num(
-                        &at("duration_s"),
-                        *duration_s,
-                        Range::above(0.0, DURATION_MAX_S),
-                    )?;
-                    num(&at("f0_hz"), *f0_hz, Range::above(0.0, 1000.0))?;
-                    num(&at("f1_hz"), *f1_hz, Range::above(0.0, 1000.0))?;
-                    oscillation(&at, *centre_deg, *amplitude_deg, lim)?;
-                    prev_end = s.t_s() + duration_s;
-                }
-            }
-        }
-        for (i, f) in self.faults.iter().enumerate() {
-            let at = |x: &str| format!("faults[{i}].{x}");
-            num(&at("t_s"), f.t_s, Range::within(0.0, self.duration_s))?;
-            if !lim.fault_kinds.contains(&f.kind.as_str()) {
-                return Err(field(
-                    at("kind"),
-                    format!(
-                        "unknown fault kind '{}' (valid: {})",
-                        f.kind,
-                        lim.fault_kinds.join(", ")
-                    ),
-                ));
-            }
-            num(&at("magnitude"), f.magnitude, Range::within(-1e12, 1e12))?;
-            if let Some(d) = f.duration_s {
-                num(&at("duration_s"), d, Range::above(0.0, DURATION_MAX_S))?;
-            }
-        }
-        let e = &self.expect;
-        let opt = |p: &str, v: Option<f64>, r: Range| v.map_or(Ok(()), |v| num(p, v, r));
-        opt(
-            "expect.steady_state_error_max_deg",
-            e.steady_state_error_max_deg,
-            Range::above(0.0, 90.0),
-        )?;
-        opt(
-            "expect.settling_time_max_s",
-            e.settling_time_max_s,
-            Range::above(0.0, DURATION_MAX_S),
-        )?;
-        opt(
-            "expect.overshoot_max_pct",
-            e.overshoot_max_pct,
-            Range::within(0.0, 1000.0),
-        )?;
-        opt(
-            "expect.hold_error_max_deg",
-            e.hold_error_max_deg,
-            Range::above(0.0, 90.0),
-        )?;
-        opt(
-            "expect.tracking_rms_max_deg",
-            e.tracking_rms_max_deg,
-            Range::above(0.0, 90.0),
-        )?;
-        opt(
-            "expect.tolerated_error_max_deg",
-            e.tolerated_error_max_deg,
-            Range::above(0.0, 90.0),
-        )?;
-        if let Some(l) = &e.trip_layer {
-            if !LAYERS.contains(&l.as_str()) {
-                return Err(field(
-                    "expect.trip_layer",
-                    format!("'{l}' (valid: {})", LAYERS.join(", ")),
-                ));
-            }
-        }
-        self.interlock.validate(self.duration_s).map_err(|e| {
-            field(
-                format!("interlock.{}", e.field),
-                format!("{}: out of range (valid {} to {})", e.value, e.lo, e.hi),
-            )
-        })?;
-        for (i, f) in self.faults.iter().enumerate() {
-            if let Some(k) = super::process_faults::ProcessFaultKind::from_name(&f.kind) {
-                k.check_magnitude(f.magnitude)
-                    .map_err(|e| field(format!("faults[{i}].magnitude"), e))?;
-            }
-        }
-        if self.timing.controller_phase.is_some() {
-            return Err(field(
-                "timing.controller_phase",
-                "no longer exists: the controller is released by the plant's sample (remove the key)",
-            ));
-        }
-        if let Some(p) = &self.timing.plant_stall_policy {
-            if p != "re-anchor" && p != "catch-up" {
-                return Err(field(
-                    "timing.plant_stall_policy",
-                    format!("'{p}' (valid: re-anchor, catch-up)"),
-                ));
-            }
-        }
-        Ok(())
     }
 
     /// The plant's parameters: `base` with the scenario's plant overrides.
@@ -702,6 +480,21 @@ impl Scenario {
     }
 }
 
+/// A TOML error as one line with the line it is on.
+fn syntax_error(text: &str, e: &toml::de::Error) -> ScenarioError {
+    ScenarioError::Syntax {
+        line: line_of(text, e.span()),
+        message: e.message().replace('\n', " "),
+    }
+}
+
+/// The 1-based line of a span's start (0: no span).
+pub(super) fn line_of(text: &str, span: Option<std::ops::Range<usize>>) -> usize {
+    span.map_or(0, |s| {
+        text.get(..s.start).unwrap_or(text).matches('\n').count() + 1
+    })
+}
+
 /// The tick nearest to `t_s` at period `period_ns` (scenario times round to the nearest tick).
 pub fn tick_of(t_s: f64, period_ns: u64) -> u64 {
     let ticks = t_s * 1e9 / period_ns as f64;
@@ -710,27 +503,6 @@ pub fn tick_of(t_s: f64, period_ns: u64) -> u64 {
     } else {
         libm::round(ticks) as u64
     }
-}
-
-fn oscillation(
-    at: &dyn Fn(&str) -> String,
-    centre: f64,
-    amplitude: f64,
-    lim: &Limits<'_>,
-) -> Result<(), ScenarioError> {
-    let travel = Range::within(lim.travel_min_deg, lim.travel_max_deg);
-    num(&at("centre_deg"), centre, travel)?;
-    num(&at("amplitude_deg"), amplitude, Range::above(0.0, 90.0))?;
-    if centre - amplitude < lim.travel_min_deg || centre + amplitude > lim.travel_max_deg {
-        return Err(field(
-            at("amplitude_deg"),
-            format!(
-                "centre {centre} +- {amplitude} deg leaves the travel ({} to {} deg)",
-                lim.travel_min_deg, lim.travel_max_deg
-            ),
-        ));
-    }
-    Ok(())
 }
 
 fn overrides(
@@ -745,8 +517,20 @@ fn overrides(
         section,
         source: ParamError::Syntax(e.to_string()),
     })?;
-    base.with_overrides(&text)
-        .map_err(|source| ScenarioError::Params { section, source })
+    base.with_overrides(&text).map_err(|source| match source {
+        ParamError::WrongType {
+            path,
+            expected,
+            found,
+        } => {
+            let valid = EhaParams::range_text(&path).unwrap_or_else(|| format!("{expected}"));
+            ScenarioError::Field {
+                path: format!("params.{section}.{path}"),
+                message: format!("wrong type: expected {expected}, found {found} (valid: {valid})"),
+            }
+        }
+        source => ScenarioError::Params { section, source },
+    })
 }
 
 #[cfg(test)]

@@ -96,54 +96,156 @@ pub fn load(arg: Option<&str>) -> Result<Loaded, CliError> {
     }
 }
 
-/// Validates a scenario's bytes; `source` names it in errors.
+/// The magnitude check of the plant's fault kinds, for [`Limits`].
+fn plant_magnitude(kind: &str, magnitude: f64) -> Option<Result<(), String>> {
+    let fault: PlantFault = kind.parse().ok()?;
+    let spec = fault.magnitude_spec();
+    Some(if spec.accepts(magnitude) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{} is out of range for {kind} (valid: {spec})",
+            rt_core::contract::params::fmt_num(magnitude)
+        ))
+    })
+}
+
+/// The limits a scenario is checked against with the parameter set `p`.
+fn limits<'a>(p: &EhaParams, kinds: &'a [&'a str]) -> Limits<'a> {
+    Limits {
+        plant_magnitude,
+        ..Limits::from_params(p, kinds)
+    }
+}
+
+/// Validates a scenario's bytes; `source` names it in errors. This is the one validation path: every
+/// command that takes a scenario (check, sim, run, soak, campaigns) loads it here, and what passes here
+/// runs. Beyond the scenario's fields it resolves the timing and builds, once, what a run builds before
+/// its first tick (the plant trimmed at its flight condition, the controller designed for its nominal
+/// model, the fault plans), so that nothing a run refuses is found only when it starts.
 pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Loaded, CliError> {
     let base = EhaParams::nominal();
     let kinds = fault_kinds();
-    let limits = Limits::from_params(&base, &kinds);
     let err = |e: ScenarioError| CliError::invalid(format!("{source}: {e}"));
-    let scenario = Scenario::from_bytes(bytes, &limits).map_err(err)?;
+    let scenario = Scenario::from_bytes(bytes, &limits(&base, &kinds)).map_err(err)?;
     let plant = scenario.plant_params(&base).map_err(err)?;
     let controller = scenario.controller_params(&base).map_err(err)?;
     // The plant's own travel may have been overridden: check the set points against it too.
-    let kinds = fault_kinds();
-    scenario
-        .validate(&Limits::from_params(&plant, &kinds))
-        .map_err(err)?;
-    Ok(Loaded {
+    scenario.validate(&limits(&plant, &kinds)).map_err(err)?;
+    let loaded = Loaded {
         scenario,
         source: source.to_string(),
         plant,
         controller,
-    })
+    };
+    let mut dry = loaded.clone();
+    let timing = super::sim::resolve_timing(&mut dry)?;
+    super::sim::InProcess::new(&dry, &timing)?;
+    Ok(loaded)
 }
 
 /// Arguments of `eha check`.
 #[derive(Debug, clap::Args)]
 pub struct CheckArgs {
-    /// Scenario file (or built-in name) to validate without running.
+    /// Scenario file or built-in name, or a campaign file (a file with a `base` key; every entry is
+    /// expanded and validated), to validate without running. Exactly what `eha sim`, `eha run`,
+    /// `eha soak` and `eha campaign run` refuse is refused here, with the same message.
     pub scenario: String,
     /// Print the resolved scenario (every default filled in) as TOML.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "json")]
     pub resolved: bool,
+    /// Print the verdict as one JSON object (errors: one JSON object on stderr).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Whether `arg` names a campaign file rather than a scenario: a readable TOML file whose top level has
+/// `base` and no `duration_s`, or a built-in campaign's name.
+fn is_campaign(arg: &str) -> bool {
+    let path = Path::new(arg);
+    if !path.is_file() {
+        return super::campaign::spec::BUILTINS
+            .iter()
+            .any(|(n, _)| *n == arg)
+            && !BUILTINS.iter().any(|(n, _)| *n == arg);
+    }
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+        .is_some_and(|t| t.contains_key("base") && !t.contains_key("duration_s"))
 }
 
 /// `eha check FILE`: validates without running.
 pub fn check(args: &CheckArgs) -> CliResult {
+    if is_campaign(&args.scenario) {
+        let c = super::campaign::spec::load(&args.scenario, None)?;
+        if args.json {
+            let v = serde_json::json!({
+                "ok": true,
+                "kind": "campaign",
+                "source": c.source,
+                "name": c.name,
+                "entries": c.entries.len(),
+                "base": c.base.scenario.name,
+                "mode": c.mode.name(),
+                "sha256": c.sha256,
+            });
+            println!("{v}");
+        } else if args.resolved {
+            return Err(CliError::invalid(format!(
+                "{}: --resolved prints a scenario; this is a campaign (eha campaign run {} --dry-run lists its entries)",
+                c.source, args.scenario
+            )));
+        } else {
+            println!(
+                "{}: ok: campaign '{}', {} {}, base '{}', mode {}",
+                c.source,
+                c.name,
+                c.entries.len(),
+                plural(c.entries.len(), "entry", "entries"),
+                c.base.scenario.name,
+                c.mode.name()
+            );
+        }
+        return Ok(EXIT_OK);
+    }
     let l = load(Some(&args.scenario))?;
+    let s = &l.scenario;
     if args.resolved {
-        print!("{}", l.scenario.to_toml());
+        print!("{}", s.to_toml());
+    } else if args.json {
+        let v = serde_json::json!({
+            "ok": true,
+            "kind": "scenario",
+            "source": l.source,
+            "name": s.name,
+            "duration_s": s.duration_s,
+            "segments": s.setpoint.segments.len(),
+            "faults": s.faults.len(),
+        });
+        println!("{v}");
     } else {
+        let n = s.setpoint.segments.len();
+        let f = s.faults.len();
         println!(
-            "{}: ok: scenario '{}', {} s, {} set-point segments, {} faults",
+            "{}: ok: scenario '{}', {} s, {n} set-point {}, {f} {}",
             l.source,
-            l.scenario.name,
-            l.scenario.duration_s,
-            l.scenario.setpoint.segments.len(),
-            l.scenario.faults.len()
+            s.name,
+            s.duration_s,
+            plural(n, "segment", "segments"),
+            plural(f, "fault", "faults")
         );
     }
     Ok(EXIT_OK)
+}
+
+/// `one` or `many` by the count.
+pub fn plural<'a>(n: usize, one: &'a str, many: &'a str) -> &'a str {
+    if n == 1 {
+        one
+    } else {
+        many
+    }
 }
 
 /// Arguments of `eha scenarios`.

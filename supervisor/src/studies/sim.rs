@@ -11,7 +11,7 @@ use control_proc::side::{
 use control_proc::{FaultCode, OperatingPoint};
 use plant_proc::side::{command_from_payload, sensors_payload, Command, PlantSide, PLANT_COLUMNS};
 use rt_core::contract::process_faults::{LogicalSupervisorEvent, ProcessFaultPlan};
-use rt_core::units::parse_duration_ns;
+use rt_core::contract::scenario_check::{period_ns, DIVIDER_MAX, PERIOD_MAX_NS, PERIOD_MIN_NS};
 
 use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
@@ -36,23 +36,26 @@ pub struct RunTiming {
 pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
     let s = &l.scenario;
     let src = &l.source;
+    // The scenario's own values were checked on load (`Scenario::validate`); the parameter file's
+    // were checked by its own rules, which allow a wider range than a run does.
     let period_ns = match &s.timing.period {
-        Some(p) => parse_duration_ns(p)
-            .map_err(|e| CliError::invalid(format!("{src}: `timing.period`: {e}")))?,
+        Some(p) => {
+            period_ns(p).map_err(|e| CliError::invalid(format!("{src}: `timing.period`: {e}")))?
+        }
         None => l.plant.integrator.tick_period_ns,
     };
-    if !(10_000..=10_000_000).contains(&period_ns) {
+    if !(PERIOD_MIN_NS..=PERIOD_MAX_NS).contains(&period_ns) {
         return Err(CliError::invalid(format!(
-            "{src}: `timing.period` = {period_ns} ns: out of range (valid 10us to 10ms)"
+            "{src}: `params.plant.integrator.tick_period_ns` = {period_ns}: out of range for a run (valid: {PERIOD_MIN_NS} to {PERIOD_MAX_NS} ns)"
         )));
     }
     let divider = s
         .timing
         .outer_loop_divider
         .unwrap_or(l.controller.control.outer_loop_divider);
-    if !(1..=1000).contains(&divider) {
+    if !(1..=DIVIDER_MAX).contains(&divider) {
         return Err(CliError::invalid(format!(
-            "{src}: `timing.outer_loop_divider` = {divider}: out of range (valid 1 to 1000)"
+            "{src}: `timing.outer_loop_divider` = {divider}: out of range (valid: 1 to {DIVIDER_MAX})"
         )));
     }
     l.plant.integrator.tick_period_ns = period_ns;
