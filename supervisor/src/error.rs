@@ -56,3 +56,17 @@ impl From<std::io::Error> for CliError {
 
 /// The result of a command: its exit code, or the error that ended it.
 pub type CliResult = Result<i32, CliError>;
+
+/// A warning on stderr: `eha: warning: ...`, or under `--json` one JSON line `{"warning": ...}`.
+pub fn warn(json: bool, message: &str) {
+    if json {
+        eprintln!("{}", serde_json::json!({ "warning": message }));
+    } else {
+        eprintln!("eha: warning: {message}");
+    }
+}
+
+/// An error as the one JSON object `--json` prints on stderr: `{"error": ..., "exit_code": ...}`.
+pub fn json_error(message: &str, exit_code: i32) -> String {
+    serde_json::json!({ "error": message, "exit_code": exit_code }).to_string()
+}

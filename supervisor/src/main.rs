@@ -6,14 +6,22 @@ mod running;
 mod studies;
 mod tools;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
+
+/// `eha --version`: the package version and the git revision it was built from.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (git ",
+    env!("EHA_REVISION"),
+    ")"
+);
 
 /// Real-time emulator of an electro-hydrostatic actuator (EHA) test bench: plant and controller processes on
 /// hard-periodic loops over zero-copy iceoryx2 channels, under a supervisor with a latched safety interlock.
 #[derive(Debug, Parser)]
 #[command(
     name = "eha",
-    version,
+    version = VERSION,
     about = "Real-time EHA emulator: plant and controller processes on hard-periodic loops over iceoryx2, \
              under this supervisor; in-process simulation, replay, latency benchmarks, machine checks",
     long_about = None
@@ -54,21 +62,47 @@ enum Command {
     /// Reliability campaigns: a base scenario x faults x sweeps or Monte Carlo draws, in parallel or sharded.
     Campaign(studies::campaign::CampaignArgs),
     /// Print the default parameter file (every key, with units and sources).
-    Params,
+    Params(studies::scenarios::ParamsArgs),
     /// Aerodynamic hinge torque of the elevator at a flight condition (paper eq. 14-19).
     Aero(tools::aero::AeroArgs),
     /// Live terminal view of a running `eha run` (attached to the supervisor's telemetry relay only): per
     /// loop latency percentiles and counters, the interlock, key signals with sparklines; `q` quits.
     Top(tools::top::TopArgs),
+    /// Print a shell completion script for eha (bash, zsh, fish, elvish, powershell) to stdout.
+    Completions(CompletionsArgs),
+    /// Print eha's manual page (roff, for man(1): `eha man > eha.1; man ./eha.1`) to stdout.
+    Man,
     /// The peer process of `eha bench --ipc` (started by it, not by users).
     #[command(name = "__ipc-peer", hide = true)]
     IpcPeer(tools::bench_ipc::PeerArgs),
 }
 
+/// Arguments of `eha completions`.
+#[derive(Debug, clap::Args)]
+struct CompletionsArgs {
+    /// The shell: bash, zsh, fish, elvish or powershell.
+    shell: clap_complete::Shell,
+}
+
+/// `eha completions SHELL` and `eha man`: generated from the command-line definition itself.
+fn print_generated(command: &Command) -> error::CliResult {
+    let mut cmd = Cli::command();
+    let mut out = std::io::stdout().lock();
+    match command {
+        Command::Completions(a) => clap_complete::generate(a.shell, &mut cmd, "eha", &mut out),
+        _ => clap_mangen::Man::new(cmd)
+            .render(&mut out)
+            .map_err(|e| error::CliError::infra(format!("writing the manual page: {e}")))?,
+    }
+    Ok(error::EXIT_OK)
+}
+
 fn main() {
+    // Under --json the errors too are JSON: one object on stderr.
+    let json = std::env::args_os().skip(1).any(|a| a == "--json");
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) => exit_on_usage_error(e),
+        Err(e) => exit_on_usage_error(e, json),
     };
     let result = match &cli.command {
         Command::Doctor(a) => tools::doctor::run(a),
@@ -83,21 +117,29 @@ fn main() {
         Command::Check(a) => studies::scenarios::check(a),
         Command::Scenarios(a) => studies::scenarios::list(a),
         Command::Campaign(a) => studies::campaign::run(a),
-        Command::Params => studies::scenarios::params(),
+        Command::Params(a) => studies::scenarios::params(a),
+        Command::Completions(_) | Command::Man => print_generated(&cli.command),
         Command::Top(a) => tools::top::run(a),
     };
     let code = match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("eha: error: {e}");
-            e.exit_code()
+            let code = e.exit_code();
+            if json {
+                eprintln!("{}", error::json_error(&e.to_string(), code));
+            } else {
+                eprintln!("eha: error: {e}");
+            }
+            code
         }
     };
     std::process::exit(code);
 }
 
-/// Help and version go to stdout with exit 0; any other command-line error is one line on stderr, exit 2.
-fn exit_on_usage_error(e: clap::Error) -> ! {
+/// Help and version go to stdout with exit 0; any other command-line error is clap's own message (what is
+/// wrong, a did-you-mean tip where there is one, the usage line) on stderr, exit 2; under `--json` it is
+/// one JSON object on stderr.
+fn exit_on_usage_error(e: clap::Error, json: bool) -> ! {
     use clap::error::ErrorKind;
     if matches!(
         e.kind(),
@@ -107,9 +149,12 @@ fn exit_on_usage_error(e: clap::Error) -> ! {
     ) {
         e.exit();
     }
-    let text = e.to_string();
-    let first = text.lines().next().unwrap_or("invalid arguments");
-    let first = first.strip_prefix("error: ").unwrap_or(first);
-    eprintln!("eha: error: {first} (see eha --help)");
-    std::process::exit(error::EXIT_INVALID);
+    if json {
+        let text = e.render().to_string();
+        let text = text.trim().strip_prefix("error: ").unwrap_or(text.trim());
+        eprintln!("{}", error::json_error(text, error::EXIT_INVALID));
+        std::process::exit(error::EXIT_INVALID);
+    }
+    // clap exits 2 on a usage error.
+    e.exit();
 }

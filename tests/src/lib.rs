@@ -160,6 +160,17 @@ pub fn run_with_timeout(cmd: &mut Command, timeout: Duration) -> Finished {
     }
 }
 
+/// The lines of a refusal on stderr: one line of ours (`eha: error: ...`), or clap's own message for a
+/// command-line mistake (`error: ...`, then its tip and usage lines, as clap writes them). Either way the
+/// first line says what is wrong.
+pub fn refusal_lines(stderr: &str) -> Vec<&str> {
+    let lines: Vec<&str> = stderr.lines().collect();
+    if lines.first().is_some_and(|l| l.starts_with("error: ")) {
+        return lines.into_iter().take(1).collect();
+    }
+    lines
+}
+
 /// A directory removed (with its contents) when dropped.
 #[derive(Debug)]
 pub struct TempDir {

@@ -38,7 +38,7 @@ fn bad_arguments_exit_2_with_one_line_naming_the_flag() {
     for (args, flag) in cases {
         let out = run_with_timeout(eha().arg("bench").args(*args), Duration::from_secs(30));
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", out.stderr);
-        let lines: Vec<&str> = out.stderr.lines().collect();
+        let lines = tests::refusal_lines(&out.stderr);
         assert_eq!(lines.len(), 1, "{args:?}: one line, got {:?}", out.stderr);
         assert!(
             lines[0].contains(flag),

@@ -282,6 +282,11 @@ fn bad_campaigns_exit_2_with_one_line() {
         let out_dir = tmp.path().join("flags.out");
         let out = eha(&args, &out_dir);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", out.stderr);
-        assert_eq!(out.stderr.lines().count(), 1, "{args:?}: {}", out.stderr);
+        assert_eq!(
+            tests::refusal_lines(&out.stderr).len(),
+            1,
+            "{args:?}: {}",
+            out.stderr
+        );
     }
 }

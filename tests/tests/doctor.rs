@@ -310,7 +310,12 @@ fn bad_arguments_give_one_line_and_exit_2() {
             TIMEOUT,
         );
         assert_eq!(f.status.code(), Some(2), "{args:?}: {}", f.stderr);
-        assert_eq!(f.stderr.lines().count(), 1, "{args:?}: {}", f.stderr);
+        assert_eq!(
+            tests::refusal_lines(&f.stderr).len(),
+            1,
+            "{args:?}: {}",
+            f.stderr
+        );
         assert!(f.stderr.contains(args[0]), "{args:?}: {}", f.stderr);
         assert!(f.stdout.is_empty(), "{args:?}: {}", f.stdout);
     }

@@ -178,7 +178,7 @@ fn bad_setups_exit_2_before_anything_starts() {
         Duration::from_secs(30),
     );
     assert_eq!(r.status.code(), Some(2));
-    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    assert_eq!(tests::refusal_lines(&r.stderr).len(), 1, "{}", r.stderr);
 }
 
 #[test]

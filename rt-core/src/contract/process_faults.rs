@@ -72,7 +72,7 @@ impl ProcessFaultKind {
                 Ok(())
             } else {
                 Err(format!(
-                    "magnitude {m} out of range for {} ({what}: an integer {lo} to {hi})",
+                    "{m} is out of range for {} (valid: an integer {lo} to {hi}, {what})",
                     self.name()
                 ))
             }
@@ -82,7 +82,9 @@ impl ProcessFaultKind {
             ProcessFaultKind::SampleLoss => int_in(1.0, 2.0, "channel: 1 = sensors, 2 = commands"),
             ProcessFaultKind::SampleDelay => int_in(1.0, 100.0, "delay in ticks"),
             _ if m.is_finite() => Ok(()),
-            _ => Err(format!("magnitude {m} is not a finite number")),
+            _ => Err(format!(
+                "{m} is not a finite number (valid: any finite number, ignored)"
+            )),
         }
     }
 

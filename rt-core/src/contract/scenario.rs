@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::params::{EhaParams, ParamError};
+use super::params::{fmt_num, EhaParams, ParamError};
 
 /// Why a scenario was refused. The message names the field and the valid range; the caller adds the file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -529,6 +529,14 @@ fn overrides(
                 message: format!("wrong type: expected {expected}, found {found} (valid: {valid})"),
             }
         }
+        ParamError::NotFinite { path, value, range } => ScenarioError::Field {
+            path: format!("params.{section}.{path}"),
+            message: format!("{} is not a finite number (valid: {range})", fmt_num(value)),
+        },
+        ParamError::OutOfRange { path, value, range } => ScenarioError::Field {
+            path: format!("params.{section}.{path}"),
+            message: format!("{} is out of range (valid: {range})", fmt_num(value)),
+        },
         source => ScenarioError::Params { section, source },
     })
 }

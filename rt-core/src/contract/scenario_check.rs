@@ -162,10 +162,14 @@ pub(super) fn shape_error(
         } else if !path.ends_with(&name) {
             path = format!("{path}.{name}");
         }
+        let valid = message
+            .split_once("expected ")
+            .map(|(_, v)| v.trim_start_matches("one of ").replace('`', ""))
+            .unwrap_or_default();
         return ScenarioError::Shape {
             line,
             path,
-            message,
+            message: format!("unknown key (valid: {valid})"),
         };
     }
     if path == "." || path.is_empty() {
@@ -216,7 +220,7 @@ pub(super) fn refuse_conflicts(text: &str) -> Result<(), ScenarioError> {
             if profile && flight.contains_key(key) {
                 return Err(field(
                     format!("flight.{key}"),
-                    "cannot be given with `flight.profile` (the profile's points set the flight condition): remove one",
+                    "cannot be given with `flight.profile` (valid: a constant flight condition, or a profile whose points set it)",
                 ));
             }
         }
@@ -504,5 +508,105 @@ impl Scenario {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contract::params::EhaParams;
+
+    fn limits() -> Limits<'static> {
+        Limits::from_params(&EhaParams::nominal(), &["dc_bus_sag", "overrun_storm"])
+    }
+
+    #[test]
+    fn keys_drop_indices() {
+        assert_eq!(key_of("faults[12].t_s"), "faults[].t_s");
+        assert_eq!(
+            key_of("setpoint.segments[0].target_deg"),
+            "setpoint.segments[].target_deg"
+        );
+        assert_eq!(key_of("duration_s"), "duration_s");
+    }
+
+    #[test]
+    fn periods_need_their_unit_and_the_run_range() {
+        assert_eq!(period_ns("100us"), Ok(100_000));
+        assert_eq!(period_ns("10us"), Ok(PERIOD_MIN_NS));
+        assert_eq!(period_ns("10ms"), Ok(PERIOD_MAX_NS));
+        let e = period_ns("100").unwrap_err();
+        assert!(e.contains("no unit: write 100us"), "{e}");
+        for bad in ["9us", "10.001ms", "10s", "1ns", "-100us", "abc", ""] {
+            let e = period_ns(bad).unwrap_err();
+            assert!(e.contains("10us to 10ms"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn every_ranged_key_has_a_form_that_quotes_its_range() {
+        let lim = limits();
+        for key in [
+            "duration_s",
+            "flight.altitude_m",
+            "flight.profile[].airspeed_kmh",
+            "setpoint.segments[].frequency_hz",
+            "expect.overshoot_max_pct",
+        ] {
+            let r = range_of(key, &lim, 1.0).unwrap();
+            assert_eq!(form_of(key, &lim), r.describe(key), "{key}");
+        }
+        assert!(form_of("faults[].t_s", &lim).contains("duration_s"));
+        assert!(form_of("interlock.watchdog_ticks", &lim).contains("2 <= "));
+        assert!(form_of("faults[].kind", &lim).contains("dc_bus_sag"));
+    }
+
+    #[test]
+    fn a_bad_value_names_its_path_and_range_and_prints_big_numbers_short() {
+        let text = "name = \"x\"\nduration_s = 1e300\n";
+        let e = Scenario::from_toml(text, &limits())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("`duration_s`: 1e300 is out of range"), "{e}");
+        let text = "name = \"x\"\nduration_s = 1.0\n[timing]\nouter_loop_divider = 0\n";
+        let e = Scenario::from_toml(text, &limits())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`timing.outer_loop_divider`") && e.contains("1000"),
+            "{e}"
+        );
+        let text = "name = \"x\"\nduration_s = 1.0\n[[faults]]\nt_s = 0.5\nkind = \"overrun_storm\"\nmagnitude = 0.0\n";
+        let e = Scenario::from_toml(text, &limits())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`faults[0].magnitude`") && e.contains("valid"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_type_error_names_its_path_line_and_range() {
+        let text = "name = \"x\"\nduration_s = \"3s\"\n";
+        let e = Scenario::from_toml(text, &limits())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "line 2: `duration_s`: invalid type: string \"3s\", expected a number (valid: 0 < duration_s <= 86400)"
+        );
+        let text = "name = \"x\"\nduration_s = 1.0\n[timing]\nperod = \"1ms\"\n";
+        let e = Scenario::from_toml(text, &limits())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`timing.perod`: unknown key (valid: period,"),
+            "{e}"
+        );
+        assert!(
+            !e.contains("controller_phase"),
+            "a removed key is not offered: {e}"
+        );
     }
 }

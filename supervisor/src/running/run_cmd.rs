@@ -23,7 +23,6 @@ use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::ipc::{cleanup_stale, Role, RunNode};
 use rt_core::shm_ring::{remove_stale, ring_dir, ring_path, RingReader};
-use rt_core::units::parse_duration_ns;
 
 use super::guard::{Guard, CONTROL, PLANT};
 use super::merge::Merger;
@@ -211,14 +210,16 @@ pub struct RunArgs {
     /// Where eha-plant and eha-control are (default: next to this executable).
     #[arg(long, value_name = "DIR")]
     pub bin_dir: Option<PathBuf>,
-    /// trace.csv keeps every Nth tick (the hash and records.bin cover every tick).
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    /// trace.csv keeps every Nth tick, 1 to 1000000 (the hash and records.bin cover every tick).
+    #[arg(long, default_value_t = 10, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub decimate: u32,
     /// Real time: the CPU of both real-time processes (default: the last CPU).
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
-    /// Real time: the plant's SCHED_FIFO priority; the controller runs one above it (default 80).
-    #[arg(long, default_value_t = 80, value_name = "P")]
+    /// Real time: the plant's SCHED_FIFO priority, 1 to 98; the controller runs one above it (default 80).
+    #[arg(long, default_value_t = 80, value_name = "P",
+          value_parser = clap::value_parser!(u8).range(1..=98))]
     pub priority: u8,
     /// Lockstep: the longest wait for the peer's sample before the run fails.
     #[arg(long, default_value = "10s", value_name = "DURATION")]
@@ -290,17 +291,6 @@ pub fn run_with(
             )))
         }
     };
-    if args.decimate == 0 {
-        return Err(CliError::invalid(
-            "--decimate 0: out of range (valid 1 to 1000000)",
-        ));
-    }
-    if !(1..=98).contains(&args.priority) {
-        return Err(CliError::invalid(format!(
-            "--priority {}: out of range (valid 1 to 98: the controller runs one above)",
-            args.priority
-        )));
-    }
     let cpus = crate::tools::bench::online_cpus();
     if let Some(c) = args.cpu {
         if !cpus.contains(&c) {
@@ -315,15 +305,12 @@ pub fn run_with(
             "--withhold-commands: real time only (lockstep waits for every command; its logical twin is a scenario fault)",
         ));
     }
-    let lockstep_timeout_ns = parse_duration_ns(&args.lockstep_timeout)
-        .ok()
-        .filter(|t| (1_000_000..=3_600_000_000_000).contains(t))
-        .ok_or_else(|| {
-            CliError::invalid(format!(
-                "--lockstep-timeout {}: not a duration in range (valid 1ms to 1h)",
-                args.lockstep_timeout
-            ))
-        })?;
+    let lockstep_timeout_ns = crate::tools::bench::parse_dur(
+        "--lockstep-timeout",
+        &args.lockstep_timeout,
+        1_000_000,
+        3_600_000_000_000,
+    )?;
     let mut l = l;
     let timing = resolve_timing(&mut l)?;
     let bins = find_binaries(args.bin_dir.as_deref())?;
@@ -399,13 +386,13 @@ pub fn run_with(
         }
     };
     if let Some(w) = super::placement::warning(mode, &plant_place, &control_place) {
-        eprintln!("eha: warning: {w}");
+        crate::error::warn(args.json, &w);
     }
     // The supervisor holds the request too while the run goes (the processes hold their own): the value in
     // effect is read back here once both are ready.
     let mut pm_qos_guard = rt_core::exec::pm_qos::PmQos::acquire(pm_qos);
     if let Some(w) = pm_qos_guard.warning() {
-        eprintln!("eha: warning: {w}");
+        crate::error::warn(args.json, &w);
     }
     let plant_ring_path = ring_path(run_id.as_str(), "plant");
     let control_ring_path = ring_path(run_id.as_str(), "control");
@@ -804,11 +791,14 @@ pub fn run_with(
     }
     write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
     if !exit.ok && !interrupted {
-        eprintln!(
-            "eha: a process failed: {}; {} (see {}/*.log)",
-            exit.plant,
-            exit.control,
-            dir.display()
+        crate::error::warn(
+            args.json,
+            &format!(
+                "a process failed: {}; {} (see {}/*.log)",
+                exit.plant,
+                exit.control,
+                dir.display()
+            ),
         );
     }
     if hooks.quiet {

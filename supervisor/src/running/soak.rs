@@ -74,8 +74,9 @@ pub struct SoakArgs {
     /// The CPU of both real-time processes (default: the last CPU).
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
-    /// The plant's SCHED_FIFO priority; the controller runs one above it.
-    #[arg(long, default_value_t = 80, value_name = "P")]
+    /// The plant's SCHED_FIFO priority, 1 to 98; the controller runs one above it.
+    #[arg(long, default_value_t = 80, value_name = "P",
+          value_parser = clap::value_parser!(u8).range(1..=98))]
     pub priority: u8,
     /// Do not hold the PM QoS request /dev/cpu_dma_latency = 0 us (held by default, and by the scenario's
     /// `[realtime] pm_qos`; it costs power: idle CPUs poll instead of halting).
@@ -322,14 +323,14 @@ fn duration_arg(
     max_ns: u64,
     valid: &str,
 ) -> Result<u64, CliError> {
-    parse_duration_ns(text)
-        .ok()
-        .filter(|t| (min_ns..=max_ns).contains(t))
-        .ok_or_else(|| {
-            CliError::invalid(format!(
-                "{flag} {text}: not a duration in range (valid {valid})"
-            ))
-        })
+    let v =
+        parse_duration_ns(text).map_err(|e| CliError::invalid(format!("{flag} {text}: {e}")))?;
+    if !(min_ns..=max_ns).contains(&v) {
+        return Err(CliError::invalid(format!(
+            "{flag} {text}: out of range (valid {valid})"
+        )));
+    }
+    Ok(v)
 }
 
 /// The built-in mission cycle (t from the cycle's start): set-point steps and ramps over 4..13.5 deg.

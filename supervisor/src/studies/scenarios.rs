@@ -261,6 +261,51 @@ struct Entry<'a> {
     name: &'a str,
     description: &'a str,
     duration_s: f64,
+    /// The declared expectations, as the file writes them.
+    expect: &'a rt_core::contract::scenario::Expect,
+    /// The same in words (`none declared` when the run is only run).
+    expectation: String,
+}
+
+/// A scenario's declared expectations in a few words: the bounds and the interlock's, or `none declared`.
+pub fn expectation_words(e: &rt_core::contract::scenario::Expect) -> String {
+    use rt_core::contract::scenario::InterlockExpectation as I;
+    let mut parts = Vec::new();
+    let mut bound = |name: &str, v: Option<f64>, unit: &str| {
+        if let Some(v) = v {
+            parts.push(format!("{name} <= {v} {unit}"));
+        }
+    };
+    bound("steady-state error", e.steady_state_error_max_deg, "deg");
+    bound("settling", e.settling_time_max_s, "s");
+    bound("overshoot", e.overshoot_max_pct, "%");
+    bound("hold error", e.hold_error_max_deg, "deg");
+    bound("tracking RMS", e.tracking_rms_max_deg, "deg");
+    bound("post-fault error", e.tolerated_error_max_deg, "deg");
+    match e.interlock {
+        I::None => parts.push("no trip".into()),
+        I::Trip => {
+            let mut t = "a trip".to_string();
+            if let Some(l) = &e.trip_layer {
+                t.push_str(&format!(" by the {l}"));
+            }
+            if let Some(n) = e.trip_within_ticks {
+                t.push_str(&format!(
+                    " within {n} {}",
+                    plural(n as usize, "tick", "ticks")
+                ));
+            }
+            parts.push(t);
+        }
+        I::Any => {}
+    }
+    if parts.is_empty() || (parts.len() == 1 && e.interlock == I::None) {
+        if parts.is_empty() {
+            return "none declared".into();
+        }
+        return "no trip (no bound declared)".into();
+    }
+    parts.join(", ")
 }
 
 /// `eha scenarios`: lists the built-in scenarios.
@@ -282,6 +327,8 @@ pub fn list(args: &ScenariosArgs) -> CliResult {
                 name: n,
                 description: &s.description,
                 duration_s: s.duration_s,
+                expect: &s.expect,
+                expectation: expectation_words(&s.expect),
             })
             .collect();
         println!(
@@ -291,14 +338,33 @@ pub fn list(args: &ScenariosArgs) -> CliResult {
     } else {
         for (n, s) in &entries {
             println!("{n:<34} {:>5} s  {}", s.duration_s, s.description);
+            println!(
+                "{:<34}          expects: {}",
+                "",
+                expectation_words(&s.expect)
+            );
         }
     }
     Ok(EXIT_OK)
 }
 
+/// Arguments of `eha params`.
+#[derive(Debug, clap::Args)]
+pub struct ParamsArgs {
+    /// The default parameters as one JSON object (the file's key tree, without its comments).
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// `eha params`: prints the default parameter file.
-pub fn params() -> CliResult {
-    print!("{DEFAULT_TOML}");
+pub fn params(args: &ParamsArgs) -> CliResult {
+    if args.json {
+        let v = serde_json::to_string_pretty(&EhaParams::nominal())
+            .map_err(|e| CliError::infra(e.to_string()))?;
+        println!("{v}");
+    } else {
+        print!("{DEFAULT_TOML}");
+    }
     Ok(EXIT_OK)
 }
 

@@ -19,8 +19,10 @@ pub struct SimArgs {
     /// Output directory (must not exist). Default: runs/<UTC time>-<scenario>.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// trace.csv keeps every Nth tick (10 = 1 kHz at 10 kHz; 1 = every tick). The hash covers every tick.
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    /// trace.csv keeps every Nth tick, 1 to 1000000 (10 = 1 kHz at 10 kHz; 1 = every tick). The hash
+    /// covers every tick.
+    #[arg(long, default_value_t = 10, value_name = "N",
+          value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub decimate: u32,
     /// Also keep the full-rate binary records (records.bin).
     #[arg(long)]
@@ -59,11 +61,6 @@ pub const REVISION: &str = env!("EHA_REVISION");
 
 /// `eha sim`.
 pub fn run(args: &SimArgs) -> CliResult {
-    if args.decimate == 0 {
-        return Err(CliError::invalid(
-            "--decimate 0: out of range (valid 1 to 1000000)",
-        ));
-    }
     let mut l = load(args.scenario.as_deref())?;
     let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
     let opts = SimOptions {

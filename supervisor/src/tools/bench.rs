@@ -393,7 +393,7 @@ pub fn run(args: &BenchArgs) -> CliResult {
     // run's processes, which hold their own too).
     let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(!args.no_pm_qos);
     if let Some(w) = pm_qos.warning() {
-        eprintln!("eha: warning: {w}");
+        crate::error::warn(args.json, &w);
     }
     let mut results = Vec::new();
     for &name in &parts {

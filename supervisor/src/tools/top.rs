@@ -65,8 +65,9 @@ pub struct TopArgs {
     /// Attach to the run with this id (as `eha run` prints it and pids.json holds it).
     #[arg(long, conflicts_with = "run_dir")]
     pub run_id: Option<String>,
-    /// Print one text frame to stdout after N telemetry samples and exit (no terminal needed).
-    #[arg(long, value_name = "N")]
+    /// Print one text frame to stdout after N telemetry samples (1 to 1000000) and exit (no terminal
+    /// needed).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub once: Option<u64>,
     /// Exit (0) when the run ends instead of keeping the last view until `q`.
     #[arg(long)]
