@@ -18,10 +18,13 @@ pub struct MergeArgs {
     /// Output directory (must not exist). Default: runs/<UTC time>-campaign-<name>-merged.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub fail_on: super::FailOnArgs,
 }
 
 /// `eha campaign merge`.
 pub fn run(a: &MergeArgs) -> CliResult {
+    let fail_on = a.fail_on.parse()?;
     let mut infos: Vec<ShardInfo> = Vec::new();
     for d in &a.dirs {
         infos.push(read_shard(d)?);
@@ -90,5 +93,5 @@ pub fn run(a: &MergeArgs) -> CliResult {
     };
     super::results::write_shard(&dir.join("shard.json"), &info)?;
     let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
-    super::finish(&dir, &info, &rows, wall)
+    super::finish(&dir, &info, &rows, wall, &fail_on)
 }

@@ -1,8 +1,9 @@
 //! Reliability campaigns (`eha campaign run FILE`, `eha campaign merge DIR...`): a base scenario times a
 //! list of faults (kinds x magnitudes x injection times) times parameter sweeps or seeded Monte Carlo
-//! draws; one row per entry (outcome, detecting layer, detection latency, error after the fault, peak
-//! chamber pressure, final surface angle), a summary with tables and plots. Format and the batch-scheduler
-//! recipe: `supervisor/campaigns/README.md`.
+//! draws; one row per entry (its outcome and whether its expectation held, detecting layer, detection
+//! latency in ticks and ms, error after the fault, peak chamber pressure, final surface angle), a summary
+//! with tables, the detection coverage and plots. Format and the batch-scheduler recipe:
+//! `supervisor/campaigns/README.md`.
 //!
 //! - [`spec`]: the file, its expansion into entries (stable ids, per-entry seeds), validation.
 //! - [`run`]: running the entries (in process on N workers; `eha run` per entry) and their rows.
@@ -64,6 +65,72 @@ pub struct RunArgs {
     /// Validate and expand only: print the number of entries and the campaign hash, run nothing.
     #[arg(long)]
     pub dry_run: bool,
+    #[command(flatten)]
+    pub fail_on: FailOnArgs,
+}
+
+/// `--fail-on`, shared by `run` and `merge`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct FailOnArgs {
+    /// Exit 1 when some entry is `missed` (a fault entry with no trip whose error exceeded the tolerated
+    /// bound) or `unexpected` (an entry whose expectation is `not_met`: its outcome is not one it
+    /// expects). Repeatable or a comma list (--fail-on missed,unexpected). Without it the exit is 0 whatever
+    /// the outcomes, 1 only when an entry could not run.
+    #[arg(long = "fail-on", value_name = "WHAT", value_delimiter = ',')]
+    pub fail_on: Vec<String>,
+}
+
+/// A condition of `--fail-on`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailOn {
+    /// Some entry's outcome is `missed`.
+    Missed,
+    /// Some entry's expectation is `not_met`.
+    Unexpected,
+}
+
+/// The values `--fail-on` takes.
+pub const FAIL_ON_VALUES: &str = "missed, unexpected";
+
+impl FailOnArgs {
+    /// The conditions, once each, in the order given; an unknown one is a one-line error (exit 2).
+    pub fn parse(&self) -> Result<Vec<FailOn>, CliError> {
+        let mut out = Vec::new();
+        for v in &self.fail_on {
+            let c = match v.trim() {
+                "missed" => FailOn::Missed,
+                "unexpected" => FailOn::Unexpected,
+                other => {
+                    return Err(CliError::invalid(format!(
+                        "--fail-on {other:?}: unknown condition (valid: {FAIL_ON_VALUES}; repeat the flag \
+                         or give a comma list)"
+                    )))
+                }
+            };
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The entries that hit each condition of `fail_on` (condition name, their ids); only conditions hit.
+pub fn fail_on_hits(rows: &[run::Row], fail_on: &[FailOn]) -> Vec<(&'static str, Vec<usize>)> {
+    fail_on
+        .iter()
+        .map(|c| {
+            let (name, hit): (&str, fn(&run::Row) -> bool) = match c {
+                FailOn::Missed => ("missed", |r| r.outcome == "missed"),
+                FailOn::Unexpected => ("unexpected", |r| r.expectation == "not_met"),
+            };
+            (
+                name,
+                rows.iter().filter(|r| hit(r)).map(|r| r.entry_id).collect(),
+            )
+        })
+        .filter(|(_, ids): &(&str, Vec<usize>)| !ids.is_empty())
+        .collect()
 }
 
 /// `eha campaign ...`.
@@ -107,6 +174,7 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let shard = a.shard.as_deref().map(spec::Shard::parse).transpose()?;
+    let fail_on = a.fail_on.parse()?;
     if let Some(m) = &a.mode {
         if spec::Mode::parse(m).is_none() {
             return Err(CliError::invalid(format!(
@@ -165,16 +233,18 @@ fn run_campaign(a: &RunArgs) -> CliResult {
     };
     let rows = run::run_entries(&mine, &plan)?;
     let wall = t0.elapsed().as_secs_f64();
-    finish(&dir, &info, &rows, wall)
+    finish(&dir, &info, &rows, wall, &fail_on)
 }
 
-/// Writes the results and the summary, prints a short account, returns the exit code: 0 when every entry
-/// ran (whatever its outcome: outcomes are the campaign's data), 1 when some could not (`error` rows).
+/// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry
+/// could not run (`error` rows) or a `--fail-on` condition is hit (each named, with its entries), else 0
+/// (without `--fail-on`, outcomes are the campaign's data, not its exit code).
 pub fn finish(
     dir: &std::path::Path,
     info: &results::ShardInfo,
     rows: &[run::Row],
     wall_s: f64,
+    fail_on: &[FailOn],
 ) -> CliResult {
     results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
     results::write_json(&dir.join("results.json"), info, rows)?;
@@ -194,9 +264,36 @@ pub fn finish(
         wall_s,
         counts.join(", ")
     );
+    let e = summary::expectation_totals(rows);
+    let (detected, detectable) = summary::coverage(rows);
+    println!(
+        "  expectation: met {}, not met {}{}; coverage: {}",
+        e[0],
+        e[1],
+        if e[2] > 0 {
+            format!(", unknown {} (error entries)", e[2])
+        } else {
+            String::new()
+        },
+        summary::coverage_text(detected, detectable)
+    );
     println!(
         "  files: {} (summary.md, results.csv, results.json)",
         dir.display()
     );
-    Ok(if t[6] > 0 { EXIT_FAILED } else { EXIT_OK })
+    let hits = fail_on_hits(rows, fail_on);
+    for (name, ids) in &hits {
+        let shown: Vec<String> = ids.iter().take(20).map(|i| i.to_string()).collect();
+        println!(
+            "  --fail-on {name}: {} entries (ids {}{}): exit {EXIT_FAILED}",
+            ids.len(),
+            shown.join(", "),
+            if ids.len() > 20 { ", ..." } else { "" }
+        );
+    }
+    Ok(if t[6] > 0 || !hits.is_empty() {
+        EXIT_FAILED
+    } else {
+        EXIT_OK
+    })
 }

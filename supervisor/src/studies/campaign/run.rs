@@ -15,10 +15,10 @@ use crate::error::CliError;
 use crate::outputs::trace::{read_trace_csv, TraceData};
 use crate::studies::evaluate::controlled_deg;
 use crate::studies::scenarios::Loaded;
-use crate::studies::sim::{run_in_process, SimOptions};
+use crate::studies::sim::{resolve_timing, run_in_process, SimOptions};
 use crate::studies::sim_cmd::{build_report, write_run_dir};
 
-/// The outcomes of an entry (documented in `supervisor/campaigns/README.md`).
+/// The outcomes of an entry: what happened (documented in `supervisor/campaigns/README.md`).
 pub const OUTCOMES: [&str; 7] = [
     "detected",
     "tolerated",
@@ -42,13 +42,22 @@ pub struct Row {
     #[serde(serialize_with = "params_as_map")]
     pub params: Vec<(String, f64)>,
     pub seed: u64,
+    /// What happened: one of [`OUTCOMES`].
     pub outcome: String,
+    /// The outcomes the entry expects, `|`-separated (its fault group's `expect`; `nominal` without a
+    /// fault).
+    pub expected_outcomes: String,
+    /// Whether the entry's own expectation held: `met` (the outcome is one it expects), `not_met`, or
+    /// `unknown` (an `error` entry: it did not run).
+    pub expectation: String,
     /// The first detection (null when nothing tripped).
     pub layer: Option<String>,
     pub reason: Option<String>,
     pub fault_tick: Option<u64>,
     pub trip_tick: Option<u64>,
     pub detection_latency_ticks: Option<u64>,
+    /// The same latency in ms (ticks x the entry's period).
+    pub detection_latency_ms: Option<f64>,
     pub attribution: Option<String>,
     /// Every interlock event of the run.
     pub trips: usize,
@@ -59,8 +68,6 @@ pub struct Row {
     /// Max of both chamber pressures over the run, bar (absolute).
     pub max_chamber_pressure_bar: Option<f64>,
     pub final_surface_angle_deg: Option<f64>,
-    /// The run's result against its scenario's expectations (`pass` / `fail`), or `error`.
-    pub result: String,
     pub trace_sha256: String,
     /// The entry's run directory, relative to the campaign's (empty when not kept).
     pub run_dir: String,
@@ -261,18 +268,20 @@ fn base_row(e: &Entry, run_dir: String) -> Row {
         params: e.params.clone(),
         seed: e.seed,
         outcome: "error".into(),
+        expected_outcomes: e.expect.join("|"),
+        expectation: "unknown".into(),
         layer: None,
         reason: None,
         fault_tick: None,
         trip_tick: None,
         detection_latency_ticks: None,
+        detection_latency_ms: None,
         attribution: None,
         trips: 0,
         max_error_after_fault_deg: None,
         max_hold_error_deg: None,
         max_chamber_pressure_bar: None,
         final_surface_angle_deg: None,
-        result: "error".into(),
         trace_sha256: String::new(),
         run_dir,
         error: String::new(),
@@ -301,7 +310,10 @@ fn row_of(
     run_dir: String,
 ) -> Row {
     let mut r = base_row(e, run_dir);
-    r.result = report["result"].as_str().unwrap_or("error").to_string();
+    // The run's own verdict on its scenario's [expect]: only an entry without a fault uses it (`failed`
+    // when it is `fail`; `pass`, `ran` - nothing was checked - or any value this version does not know
+    // count as nothing failed). A fault entry is judged by the campaign's outcome alone.
+    let run_result = report["result"].as_str().unwrap_or("ran");
     r.trace_sha256 = report["trace_sha256"].as_str().unwrap_or("").to_string();
     let events = report["interlock"]["events"]
         .as_array()
@@ -342,34 +354,56 @@ fn row_of(
     r.final_surface_angle_deg = data
         .column("elevator_angle_deg")
         .and_then(|c| c.last().copied());
-    let period_ns = report["timing"]["period_ns"].as_u64().unwrap_or(100_000);
-    r.outcome = classify(&r, e, period_ns, plan.tolerated_error_max_deg).to_string();
+    let period_ns = report["timing"]["period_ns"]
+        .as_u64()
+        .filter(|p| *p > 0)
+        .or_else(|| resolve_timing(&mut l.clone()).ok().map(|t| t.period_ns))
+        .unwrap_or(100_000);
+    r.detection_latency_ms = r
+        .detection_latency_ticks
+        .map(|t| (t as f64 * period_ns as f64) / 1e6);
+    let inject_tick = e
+        .fault
+        .as_ref()
+        .map(|f| rt_core::contract::scenario::tick_of(f.t_s, period_ns));
+    r.outcome = classify(
+        inject_tick,
+        r.trip_tick,
+        r.max_error_after_fault_deg,
+        run_result,
+        plan.tolerated_error_max_deg,
+    )
+    .to_string();
+    r.expectation = expectation(&r.outcome, &e.expect).to_string();
     r
 }
 
-/// The outcome of a finished run (README: outcomes).
-fn classify(r: &Row, e: &Entry, period_ns: u64, tolerated: f64) -> &'static str {
-    if r.result != "pass" && r.result != "fail" {
-        return "error";
+/// Whether an entry's outcome is one it expects: `met`, `not_met`, or `unknown` for an `error` entry.
+pub fn expectation(outcome: &str, expect: &[String]) -> &'static str {
+    if outcome == "error" {
+        "unknown"
+    } else if expect.iter().any(|x| x == outcome) {
+        "met"
+    } else {
+        "not_met"
     }
-    let tripped = r.trip_tick.is_some();
-    match &e.fault {
-        Some(f) => {
-            let inject = rt_core::contract::scenario::tick_of(f.t_s, period_ns);
-            if tripped {
-                if r.trip_tick.unwrap_or(0) >= inject {
-                    "detected"
-                } else {
-                    "false_trip"
-                }
-            } else if r.max_error_after_fault_deg.is_some_and(|x| x <= tolerated) {
-                "tolerated"
-            } else {
-                "missed"
-            }
-        }
-        None if tripped => "false_trip",
-        None if r.result == "pass" => "nominal",
-        None => "failed",
+}
+
+/// The outcome of a finished run (README: outcomes): `inject_tick` is the fault's (None: no fault),
+/// `trip_tick` the first detection's, `run_result` the run's own verdict (report.json `result`).
+pub fn classify(
+    inject_tick: Option<u64>,
+    trip_tick: Option<u64>,
+    max_error_after_fault_deg: Option<f64>,
+    run_result: &str,
+    tolerated: f64,
+) -> &'static str {
+    match (inject_tick, trip_tick) {
+        (Some(k), Some(t)) if t >= k => "detected",
+        (_, Some(_)) => "false_trip",
+        (Some(_), None) if max_error_after_fault_deg.is_some_and(|x| x <= tolerated) => "tolerated",
+        (Some(_), None) => "missed",
+        (None, None) if run_result == "fail" => "failed",
+        (None, None) => "nominal",
     }
 }

@@ -29,10 +29,16 @@ pub const BUILTINS: &[(&str, &str)] = &[
 ];
 
 /// Scenario files the built-in campaigns name as their base (relative to the campaign folder).
-const BUILTIN_BASES: &[(&str, &str)] = &[(
-    "base-short.toml",
-    include_str!("../../../campaigns/base-short.toml"),
-)];
+const BUILTIN_BASES: &[(&str, &str)] = &[
+    (
+        "base-short.toml",
+        include_str!("../../../campaigns/base-short.toml"),
+    ),
+    (
+        "base-catalogue.toml",
+        include_str!("../../../campaigns/base-catalogue.toml"),
+    ),
+];
 
 /// The execution modes of a campaign's entries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +108,9 @@ struct FaultGroup {
     random_times: Option<RandomTimes>,
     #[serde(default)]
     duration_s: Option<f64>,
+    /// The outcomes this group's entries expect (default: detected or tolerated).
+    #[serde(default)]
+    expect: Option<Vec<String>>,
 }
 
 fn unit_magnitude() -> Vec<f64> {
@@ -155,11 +164,25 @@ enum Dist {
 /// One fault of an entry.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaultPoint {
+    /// The index of its `[[faults]]` group.
+    pub group: usize,
     pub kind: String,
     pub magnitude: f64,
     pub t_s: f64,
     pub duration_s: Option<f64>,
+    /// The outcomes the entry expects (its group's `expect`, default [`DEFAULT_FAULT_EXPECT`]).
+    pub expect: Vec<String>,
 }
+
+/// The outcomes a fault entry may expect (`[[faults]] expect`).
+pub const FAULT_OUTCOMES: [&str; 4] = ["detected", "tolerated", "missed", "false_trip"];
+
+/// What a fault entry expects when its group says nothing: the fault is handled, by a trip at or after
+/// the injection or by staying within the tolerated bound without one.
+pub const DEFAULT_FAULT_EXPECT: [&str; 2] = ["detected", "tolerated"];
+
+/// What an entry without a fault expects: no trip, and its scenario's own expectations not failed.
+pub const NO_FAULT_EXPECT: &str = "nominal";
 
 /// One entry of the expansion, validated and ready to run.
 #[derive(Debug, Clone)]
@@ -171,6 +194,8 @@ pub struct Entry {
     pub params: Vec<(String, f64)>,
     /// The entry's own seed (its scenario's `seed`), from (campaign seed, id).
     pub seed: u64,
+    /// The outcomes the entry expects: its fault group's `expect`, or [`NO_FAULT_EXPECT`] without a fault.
+    pub expect: Vec<String>,
     /// The entry's scenario, resolved and validated.
     pub loaded: Loaded,
 }
@@ -432,13 +457,42 @@ pub fn from_text(
         if let Some(d) = g.duration_s {
             finite_in(src, &at("duration_s"), d, 1e-6, 86_400.0)?;
         }
+        let expect: Vec<String> = match &g.expect {
+            None => DEFAULT_FAULT_EXPECT.iter().map(|s| s.to_string()).collect(),
+            Some(v) if v.is_empty() => {
+                return Err(CliError::invalid(format!(
+                    "{src}: `{}`: empty (give at least one of: {})",
+                    at("expect"),
+                    FAULT_OUTCOMES.join(", ")
+                )))
+            }
+            Some(v) => {
+                for (ei, o) in v.iter().enumerate() {
+                    if !FAULT_OUTCOMES.contains(&o.as_str()) {
+                        return Err(CliError::invalid(format!(
+                            "{src}: `{}[{ei}]` = {o:?}: not an outcome of a fault entry (valid: {})",
+                            at("expect"),
+                            FAULT_OUTCOMES.join(", ")
+                        )));
+                    }
+                }
+                // In the outcomes' order, once each: the same expectation reads (and hashes) the same.
+                FAULT_OUTCOMES
+                    .iter()
+                    .filter(|o| v.iter().any(|x| x == *o))
+                    .map(|o| o.to_string())
+                    .collect()
+            }
+        };
         for &m in &g.magnitudes {
             for &t in &times {
                 fault_points.push(Some(FaultPoint {
+                    group: gi,
                     kind: g.kind.clone(),
                     magnitude: m,
                     t_s: t,
                     duration_s: g.duration_s,
+                    expect: expect.clone(),
                 }));
             }
         }
@@ -570,14 +624,22 @@ pub fn from_text(
             let mut probe = loaded.clone();
             let timing = resolve_timing(&mut probe)?;
             InProcess::new(&probe, &timing)?;
+            if let Some(f) = fp {
+                check_overrun_grace(&esrc, f, &probe.scenario, timing.period_ns, timing.ticks)?;
+            }
             loaded.source = format!("{} entry {id}", src);
-            hasher.update(format!("entry {id}\n").as_bytes());
+            let expect = fp.as_ref().map_or_else(
+                || vec![NO_FAULT_EXPECT.to_string()],
+                |f| f.expect.clone(),
+            );
+            hasher.update(format!("entry {id}\nexpect {}\n", expect.join("|")).as_bytes());
             hasher.update(text.as_bytes());
             entries.push(Entry {
                 id,
                 fault: fp.clone(),
                 params,
                 seed,
+                expect,
                 loaded,
             });
         }
@@ -595,6 +657,75 @@ pub fn from_text(
         param_paths,
         sha256: crate::outputs::hash::to_hex(&hasher.finalize()),
     })
+}
+
+/// Refuses an `overrun_storm` no layer can see: the supervisor's overrun policy decides nothing during its
+/// grace period (`interlock.overrun_grace_ms`, misses there count in no window), and a storm of every m-th
+/// tick with m >= 2 never gives the plant's command watchdog two late commands in a row. A storm whose
+/// counted misses would all fall inside the grace (or past the end of the run) is therefore undetectable by
+/// construction: a campaign would call it `tolerated` and learn nothing. (m = 1, every tick late, is the
+/// plant watchdog's to catch and is accepted.)
+fn check_overrun_grace(
+    esrc: &str,
+    f: &FaultPoint,
+    s: &rt_core::contract::scenario::Scenario,
+    period_ns: u64,
+    ticks: u64,
+) -> Result<(), CliError> {
+    use rt_core::contract::interlock::ms_to_ticks;
+    use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
+    if f.kind != ProcessFaultKind::OverrunStorm.name() || f.magnitude < 2.0 {
+        return Ok(());
+    }
+    // The campaign's fault alone, planned as the run plans it (its default span included).
+    let mut one = s.clone();
+    one.faults.retain(|x| {
+        x.kind == f.kind && x.t_s == f.t_s && x.magnitude == f.magnitude && x.duration_s == f.duration_s
+    });
+    one.faults.truncate(1);
+    let plan = ProcessFaultPlan::from_scenario(&one, period_ns)
+        .map_err(|e| CliError::invalid(format!("{esrc}: {e}")))?;
+    let Some(p) = plan.faults().first() else {
+        return Ok(());
+    };
+    let grace_ms = s.interlock.overrun_grace_ms;
+    // As the overrun monitor counts it: no grace at 0 ms, else at least one tick.
+    let grace = if grace_ms == 0 {
+        0
+    } else {
+        ms_to_ticks(grace_ms, period_ns)
+    };
+    let m = p.magnitude as u64;
+    let stop = p.end.min(ticks);
+    let from = p.tick.max(grace);
+    // The first miss at or after `from`: the storm misses on ticks tick, tick + m, ...
+    let first_counted = p.tick + (from - p.tick).div_ceil(m) * m;
+    if first_counted < stop {
+        return Ok(());
+    }
+    let field = format!("faults[{}]", f.group);
+    let end_s = (stop as f64 * period_ns as f64) / 1e9;
+    let grace_s = f64::from(grace_ms) * 1e-3;
+    let valid = if s.duration_s <= grace_s {
+        format!(
+            "none in this base: its {} s run ends inside the grace; lengthen the base's duration_s past \
+             {grace_s} s or lower interlock.overrun_grace_ms",
+            s.duration_s
+        )
+    } else {
+        format!(
+            "a storm with misses from {grace_s} s to the run's end at {} s; inject it later or make it \
+             last longer",
+            s.duration_s
+        )
+    };
+    Err(CliError::invalid(format!(
+        "{esrc}: `{field}`: overrun_storm from {} s to {end_s} s cannot be detected: its misses all fall \
+         inside the overrun grace (interlock.overrun_grace_ms = {grace_ms}: the overrun policy decides \
+         nothing in the first {grace_s} s) or after the run's end, and a miss every {m} ticks never gives \
+         the plant's watchdog two late commands in a row (valid: {valid})",
+        f.t_s,
+    )))
 }
 
 fn draw(v: &McVar, g: &mut SplitMix64) -> f64 {

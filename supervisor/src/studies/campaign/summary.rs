@@ -1,8 +1,9 @@
-//! `summary.md` of a campaign directory and its plots: the outcome matrix (fault kind x magnitude ->
-//! counts per outcome), the detection latency per fault kind (min, median, p90, max ticks), every trip with
-//! its latency, the entries that missed, failed or could not run, and two SVG plots (`plots/outcomes.svg`,
-//! `plots/latency.svg`). Computed from the rows alone, so a merge writes the same summary as the
-//! unsharded run.
+//! `summary.md` of a campaign directory and its plots: the outcome and expectation totals, the detection
+//! coverage (% detected of the detectable), the outcome matrix (fault kind x magnitude -> counts per
+//! outcome), the detection latency per fault kind (min, median, p90, max, ticks and ms), every trip with its
+//! latency, the entries not as expected, the entries that missed, failed or could not run, and two SVG plots
+//! (`plots/outcomes.svg`, `plots/latency.svg`, the latter on a log axis). Computed from the rows alone, so a
+//! merge writes the same summary as the unsharded run.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -35,13 +36,57 @@ fn mag_label(m: Option<f64>) -> String {
     }
 }
 
-/// Nearest-rank percentile of sorted values.
-fn pct(sorted: &[u64], p: f64) -> u64 {
+/// Nearest-rank percentile of sorted values (the default when there are none).
+fn pct<T: Copy + Default>(sorted: &[T], p: f64) -> T {
     if sorted.is_empty() {
-        return 0;
+        return T::default();
     }
     let rank = libm::ceil(p / 100.0 * sorted.len() as f64).max(1.0) as usize;
     sorted[rank.min(sorted.len()) - 1]
+}
+
+/// The expectation values, in the order [`expectation_totals`] counts them.
+pub const EXPECTATIONS: [&str; 3] = ["met", "not_met", "unknown"];
+
+/// Entries per expectation: met, not met, unknown (error entries).
+pub fn expectation_totals(rows: &[Row]) -> [usize; 3] {
+    let mut t = [0; 3];
+    for r in rows {
+        t[EXPECTATIONS
+            .iter()
+            .position(|x| *x == r.expectation)
+            .unwrap_or(2)] += 1;
+    }
+    t
+}
+
+/// Detection coverage: (detected, detectable) over the fault entries. Detectable: the fault showed, by a
+/// trip at or after its injection (`detected`) or by taking the controlled variable past the tolerated
+/// bound without one (`missed`); a `tolerated` fault needed no detection, a `false_trip` detected nothing,
+/// an `error` entry did not run.
+pub fn coverage(rows: &[Row]) -> (usize, usize) {
+    let detected = rows.iter().filter(|r| r.outcome == "detected").count();
+    let missed = rows.iter().filter(|r| r.outcome == "missed").count();
+    (detected, detected + missed)
+}
+
+/// `17 of 19 detectable fault entries detected (89.5 %)`.
+pub fn coverage_text(detected: usize, detectable: usize) -> String {
+    if detectable == 0 {
+        "no detectable fault entry (none detected, none missed)".to_string()
+    } else {
+        format!(
+            "{detected} of {detectable} detectable fault entries detected ({:.1} %)",
+            100.0 * detected as f64 / detectable as f64
+        )
+    }
+}
+
+/// A latency in ms for the tables: up to 4 decimals, trailing zeros dropped (0.1, 1.8, 250).
+fn ms(v: f64) -> String {
+    let t = format!("{v:.4}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    t.to_string()
 }
 
 /// Fault kinds in order of first appearance (the campaign's order).
@@ -137,11 +182,31 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
     );
     let _ = writeln!(m, "| revision | {} |\n", info.revision);
     let t = totals(rows);
+    let (detected, detectable) = coverage(rows);
+    let _ = writeln!(
+        m,
+        "**Coverage: {}.** Detectable: `detected` + `missed` (the fault tripped the interlock at or after \
+         its injection, or took the controlled variable past the tolerated bound without a trip); \
+         `tolerated`, `false_trip` and `error` entries are not counted.\n",
+        coverage_text(detected, detectable)
+    );
     let _ = writeln!(m, "## Outcomes\n");
     let _ = writeln!(m, "| outcome | entries |\n|---|---:|");
     for (o, n) in OUTCOMES.iter().zip(t) {
         if n > 0 {
             let _ = writeln!(m, "| {o} | {n} |");
+        }
+    }
+    let e = expectation_totals(rows);
+    let _ = writeln!(
+        m,
+        "\n## Expectations\n\nWhether each entry's outcome is one it expects (`expected_outcomes`: its \
+         fault group's `expect`, default `detected|tolerated`; `nominal` without a fault).\n"
+    );
+    let _ = writeln!(m, "| expectation | entries |\n|---|---:|");
+    for (x, n) in EXPECTATIONS.iter().zip(e) {
+        if n > 0 {
+            let _ = writeln!(m, "| {x} | {n} |");
         }
     }
     let trips = rows.iter().filter(|r| r.trip_tick.is_some()).count();
@@ -175,7 +240,7 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
 
     let _ = writeln!(
         m,
-        "\n## Detection latency per fault kind (ticks: trip tick - fault tick)\n"
+        "\n## Detection latency per fault kind (trip tick - fault tick: ticks, and ms in parentheses)\n"
     );
     let _ = writeln!(
         m,
@@ -189,6 +254,11 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
             .filter_map(|r| r.detection_latency_ticks)
             .collect();
         lat.sort_unstable();
+        let mut lat_ms: Vec<f64> = tripped
+            .iter()
+            .filter_map(|r| r.detection_latency_ms)
+            .collect();
+        lat_ms.sort_by(f64::total_cmp);
         let mut layers: BTreeMap<String, usize> = BTreeMap::new();
         for r in &tripped {
             *layers
@@ -200,18 +270,27 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
             .map(|(l, n)| format!("{l} {n}"))
             .collect::<Vec<_>>()
             .join(", ");
-        let stat = |v: Option<u64>| v.map_or("-".to_string(), |x| x.to_string());
-        let has = !lat.is_empty();
+        let stat = |p: f64| {
+            if lat.is_empty() {
+                return "-".to_string();
+            }
+            let ticks = pct(&lat, p);
+            if lat_ms.len() == lat.len() {
+                format!("{ticks} ({})", ms(pct(&lat_ms, p)))
+            } else {
+                ticks.to_string()
+            }
+        };
         let _ = writeln!(
             m,
             "| {k} | {} | {} | {} | {} | {} | {} | {} | {} |",
             of_kind.len(),
             tripped.len(),
             lat.len(),
-            stat(has.then(|| lat[0])),
-            stat(has.then(|| pct(&lat, 50.0))),
-            stat(has.then(|| pct(&lat, 90.0))),
-            stat(lat.last().copied()),
+            stat(0.0),
+            stat(50.0),
+            stat(90.0),
+            stat(100.0),
             if layers.is_empty() {
                 "-".into()
             } else {
@@ -226,24 +305,53 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
     } else {
         let _ = writeln!(
             m,
-            "| entry | fault | magnitude | t_inject_s | outcome | layer | reason | fault tick | trip tick | latency (ticks) | attribution | events |\n|---:|---|---:|---:|---|---|---|---:|---:|---:|---|---:|"
+            "| entry | fault | magnitude | t_inject_s | outcome | expectation | layer | reason | fault tick | trip tick | latency (ticks) | latency (ms) | attribution | events |\n|---:|---|---:|---:|---|---|---|---|---:|---:|---:|---:|---|---:|"
         );
         for r in rows.iter().filter(|r| r.trip_tick.is_some()) {
             let _ = writeln!(
                 m,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.entry_id,
                 r.fault,
                 mag_label(r.magnitude),
                 opt(&r.t_inject_s),
                 r.outcome,
+                r.expectation,
                 opt(&r.layer),
                 opt(&r.reason),
                 opt(&r.fault_tick),
                 opt(&r.trip_tick),
                 opt(&r.detection_latency_ticks),
+                r.detection_latency_ms.map_or("-".to_string(), ms),
                 opt(&r.attribution),
                 r.trips,
+            );
+        }
+    }
+
+    let unexpected: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.expectation == "not_met")
+        .collect();
+    let _ = writeln!(m, "\n## Not as expected\n");
+    if unexpected.is_empty() {
+        let _ = writeln!(m, "None: every entry's outcome is one it expects.");
+    } else {
+        let _ = writeln!(
+            m,
+            "| entry | fault | magnitude | t_inject_s | outcome | expected outcomes | expectation |\n|---:|---|---:|---:|---|---|---|"
+        );
+        for r in unexpected {
+            let _ = writeln!(
+                m,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                r.entry_id,
+                r.fault,
+                mag_label(r.magnitude),
+                opt(&r.t_inject_s),
+                r.outcome,
+                r.expected_outcomes,
+                r.expectation,
             );
         }
     }
@@ -289,9 +397,13 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
          of its set point from the injection to the end.\n\
          - `missed`: a fault entry, no trip, and the bound was exceeded.\n\
          - `false_trip`: a trip before the injection, or in an entry without a fault.\n\
-         - `nominal` / `failed`: an entry without a fault, no trip, its scenario's expectations met / not met.\n\
+         - `nominal` / `failed`: an entry without a fault, no trip, and its scenario's own expectations \
+         not failed / failed.\n\
          - `error`: the entry could not run (its row says why).\n\n\
-         Rows: `results.csv` / `results.json`; pressures are absolute, in bar."
+         `expectation`: `met` when the outcome is one of the entry's `expected_outcomes`, `not_met` when it \
+         is not, `unknown` for an `error` entry. `eha campaign run --fail-on missed` exits 1 when some \
+         entry is `missed`, `--fail-on unexpected` when some expectation is `not_met`.\n\n\
+         Rows: `results.csv` / `results.json`; latencies in ticks and ms; pressures are absolute, in bar."
     );
     m
 }
@@ -360,7 +472,43 @@ fn plot_outcomes(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErr
     root.present().map_err(|e| err(&e))
 }
 
-/// Every detection latency, one row per fault kind (points), with the median marked.
+/// Where a 0-tick detection (the fault's own tick) is drawn on the log axis: a lane left of 1 tick.
+const ZERO_LANE_X: f64 = 0.5;
+/// The left edge of the latency axis and the separator between the 0 lane and the log scale.
+const AXIS_LO: f64 = 0.35;
+const ZERO_LANE_EDGE: f64 = 0.75;
+
+/// The x position of a latency on the log axis: its ticks, or the 0 lane.
+fn latency_x(ticks: u64) -> f64 {
+    if ticks == 0 {
+        ZERO_LANE_X
+    } else {
+        ticks as f64
+    }
+}
+
+/// The one period of every entry with a latency, ns (None: none, or they differ).
+fn common_period_ns(rows: &[Row]) -> Option<f64> {
+    let mut p: Option<f64> = None;
+    for r in rows {
+        if let (Some(t), Some(m)) = (r.detection_latency_ticks, r.detection_latency_ms) {
+            if t == 0 {
+                continue;
+            }
+            let this = m * 1e6 / t as f64;
+            match p {
+                None => p = Some(this),
+                Some(q) if (q - this).abs() > 1e-6 * q => return None,
+                Some(_) => {}
+            }
+        }
+    }
+    p
+}
+
+/// Every detection latency, one row per fault kind (points), with the median marked, on a log axis of
+/// ticks (each decade's label with its ms when every entry has the same period). A 0-tick detection cannot
+/// sit on a log axis: it is drawn in its own lane left of 1 tick, labelled 0, with a different marker.
 fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliError> {
     let err = |e: &dyn std::fmt::Display| plot_err(path, e);
     let per_kind: Vec<(String, Vec<u64>)> = kinds(rows)
@@ -377,12 +525,12 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
         .filter(|(_, v)| !v.is_empty())
         .collect();
     let n = per_kind.len().max(1);
-    let height = (160 + 28 * n) as u32;
+    let height = (190 + 28 * n) as u32;
     let root = SVGBackend::new(path, (1200, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let body = root
         .titled(
-            &format!("{campaign}: detection latency per fault kind"),
+            &format!("{campaign}: detection latency per fault kind (log scale; red bar: median)"),
             (FONT, 22).into_font(),
         )
         .map_err(|e| err(&e))?;
@@ -390,8 +538,11 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
         .iter()
         .filter_map(|(_, v)| v.last().copied())
         .max()
-        .unwrap_or(10)
+        .unwrap_or(1)
         .max(1) as f64;
+    // Whole decades, at least 1 to 10 ticks.
+    let decades = libm::ceil(libm::log10(max_lat * 1.0001)).max(1.0) as i32;
+    let x_max = 10_f64.powi(decades);
     let names: Vec<String> = per_kind.iter().map(|(k, _)| k.clone()).collect();
     let label = move |y: &f64| {
         let i = libm::round(*y);
@@ -402,18 +553,42 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
             String::new()
         }
     };
+    let period_ns = common_period_ns(rows);
+    let y_range = -0.5..(n as f64 - 0.5);
     let mut chart = ChartBuilder::on(&body)
         .margin(12)
         .margin_right(40)
         .x_label_area_size(50)
         .y_label_area_size(280)
-        .build_cartesian_2d(-0.02 * max_lat..max_lat * 1.05, -0.5..(n as f64 - 0.5))
+        .build_cartesian_2d((AXIS_LO..x_max).log_scale(), y_range.clone())
         .map_err(|e| err(&e))?;
+    // Powers of ten (with their ms when every entry has the same period); nothing below 1 tick (the 0
+    // lane is labelled by hand).
+    let x_fmt = move |x: &f64| {
+        if *x < 0.999 {
+            return String::new();
+        }
+        let k = libm::round(libm::log10(*x));
+        if (libm::log10(*x) - k).abs() > 1e-6 {
+            return String::new();
+        }
+        match period_ns {
+            Some(p) => format!("{x:.0} ({} ms)", ms(*x * p / 1e6)),
+            None => format!("{x:.0}"),
+        }
+    };
     chart
         .configure_mesh()
-        .x_desc("detection latency, ticks (trip tick - fault tick)")
+        .x_desc(if period_ns.is_some() {
+            "detection latency, ticks (ms), trip tick - fault tick, log scale; 0: detected on the fault's \
+             own tick (triangles, in their own lane)"
+        } else {
+            "detection latency, ticks, trip tick - fault tick, log scale; 0: detected on the fault's own \
+             tick (triangles, in their own lane)"
+        })
+        .x_labels(3 * (decades as usize + 1))
         .y_labels(2 * n + 1)
-        .x_label_formatter(&|x: &f64| format!("{x:.0}"))
+        .x_label_formatter(&x_fmt)
         .y_label_formatter(&label)
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
@@ -421,21 +596,49 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()
         .map_err(|e| err(&e))?;
+    // The 0 lane: its separator and its label.
+    let (y_lo, y_hi) = (y_range.start, y_range.end);
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(ZERO_LANE_EDGE, y_lo), (ZERO_LANE_EDGE, y_hi)],
+            RGBColor(120, 120, 120).stroke_width(1),
+        )))
+        .map_err(|e| err(&e))?;
+    let (zx, zy) = chart.backend_coord(&(ZERO_LANE_X, y_lo));
+    body.draw(&Text::new(
+        "0",
+        (zx - 4 - body.get_base_pixel().0, zy + 6 - body.get_base_pixel().1),
+        (FONT, 14).into_font(),
+    ))
+    .map_err(|e| err(&e))?;
     for (i, (_, v)) in per_kind.iter().enumerate() {
         let y = (n - 1 - i) as f64;
-        chart
-            .draw_series(v.iter().enumerate().map(|(j, &l)| {
-                // A small deterministic vertical jitter keeps equal latencies visible as a count.
-                let dy = ((j % 7) as f64 - 3.0) * 0.05;
-                Circle::new((l as f64, y + dy), 3, OUTCOME_COLORS[0].mix(0.7).filled())
-            }))
-            .map_err(|e| err(&e))?;
-        let med = pct(v, 50.0) as f64;
+        let color = OUTCOME_COLORS[0].mix(0.8).filled();
+        // The median under the points, so they stay visible.
+        let med = latency_x(pct(v, 50.0));
         chart
             .draw_series(std::iter::once(PathElement::new(
-                vec![(med, y - 0.4), (med, y + 0.4)],
-                RGBColor(214, 39, 40).stroke_width(3),
+                vec![(med, y - 0.42), (med, y + 0.42)],
+                RGBColor(214, 39, 40).mix(0.6).stroke_width(2),
             )))
+            .map_err(|e| err(&e))?;
+        // A small deterministic vertical jitter keeps equal latencies visible as a count.
+        let dy = |j: usize| ((j % 7) as f64 - 3.0) * 0.05;
+        chart
+            .draw_series(
+                v.iter()
+                    .enumerate()
+                    .filter(|(_, l)| **l > 0)
+                    .map(|(j, &l)| Circle::new((l as f64, y + dy(j)), 3, color)),
+            )
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(
+                v.iter()
+                    .enumerate()
+                    .filter(|(_, l)| **l == 0)
+                    .map(|(j, _)| TriangleMarker::new((ZERO_LANE_X, y + dy(j)), 5, color)),
+            )
             .map_err(|e| err(&e))?;
     }
     if per_kind.is_empty() {
