@@ -1,6 +1,9 @@
-//! `eha campaign`: the built-in catalogue campaign with `--jobs 2` writes its results and summary; the same
-//! seed gives the same rows; shards merge into the unsharded result; the kill campaign (its logical twin,
-//! in process) records every trip with its latency; bad campaign files exit 2 with one line.
+//! `eha campaign`: the built-in catalogue campaign with `--jobs 2` writes its results and summary (one
+//! verdict per entry: outcome and expectation; latencies in ticks and ms; the coverage); the same seed
+//! gives the same rows; shards merge into the unsharded result; `--fail-on missed|unexpected` exits 1 exactly
+//! when an entry is missed / not as expected; the kill campaign (its logical twin, in process) records every
+//! trip with its latency; bad campaign files (an undetectable overrun storm included) and flags exit 2 with
+//! one line.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -77,12 +80,44 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
             ["detected", "tolerated", "missed", "false_trip"].contains(&outcome),
             "entry {i}: a fault entry's outcome, not {outcome}: {r}"
         );
+        // One verdict: the expectation is whether the outcome is one the entry expects.
+        let expected: Vec<&str> = r["expected_outcomes"].as_str().unwrap().split('|').collect();
+        let want = if expected.contains(&outcome) {
+            "met"
+        } else {
+            "not_met"
+        };
+        assert_eq!(r["expectation"], want, "entry {i}: {r}");
+        assert!(r.get("result").is_none(), "no second verdict column: {r}");
         if outcome == "detected" {
             assert!(r["layer"].is_string() && r["trip_tick"].is_u64(), "{r}");
+            // 10 kHz: a tick is 0.1 ms.
+            let ticks = r["detection_latency_ticks"].as_u64().unwrap() as f64;
+            let ms = r["detection_latency_ms"].as_f64().unwrap();
+            assert!((ms - ticks * 0.1).abs() < 1e-9, "{r}");
         }
         assert!(r["max_chamber_pressure_bar"].as_f64().unwrap() > 0.0);
         assert!(r["final_surface_angle_deg"].as_f64().is_some());
     }
+    let of = |kind: &str| rows.iter().find(|r| r["fault"] == kind).unwrap();
+    // The overrun storm is injected after the overrun grace: the supervisor's overrun policy sees it.
+    let storm = of("overrun_storm");
+    assert_eq!(storm["outcome"], "detected", "{storm}");
+    assert_eq!(storm["layer"], "supervisor", "{storm}");
+    assert_eq!(storm["expectation"], "met", "{storm}");
+    // A process fault must be detected; a plant fault may be tolerated.
+    assert_eq!(of("controller_kill")["expected_outcomes"], "detected");
+    assert_eq!(of("motor_phase_open")["expected_outcomes"], "detected|tolerated");
+    let count = |k: &str, v: &str| rows.iter().filter(|r| r[k] == v).count();
+    let (missed, not_met) = (count("outcome", "missed"), count("expectation", "not_met"));
+    let csv_header = std::fs::read_to_string(a.join("results.csv")).unwrap();
+    let csv_header = csv_header.lines().next().unwrap();
+    assert!(
+        csv_header.contains(",outcome,expectation,expected_outcomes,")
+            && csv_header.contains(",detection_latency_ticks,detection_latency_ms,")
+            && !csv_header.contains(",result,"),
+        "{csv_header}"
+    );
     // A killed controller is detected (by whichever layer sees it first).
     let kill = rows
         .iter()
@@ -90,7 +125,15 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         .unwrap();
     assert_eq!(kill["outcome"], "detected", "{kill}");
     let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    let detected = count("outcome", "detected");
+    let coverage = format!(
+        "**Coverage: {detected} of {} detectable fault entries detected (",
+        detected + missed
+    );
     for needle in [
+        coverage.as_str(),
+        "## Expectations",
+        "## Not as expected",
         "Outcome matrix",
         "Detection latency per fault kind",
         "Every trip",
@@ -98,11 +141,20 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
     ] {
         assert!(summary.contains(needle), "summary has {needle}");
     }
+    let svg = std::fs::read_to_string(a.join("plots/latency.svg")).unwrap();
+    assert!(svg.contains("log scale"), "the latency plot is on a log axis");
 
-    // Same seed, same rows.
+    // Same seed, same rows; `--fail-on missed` exits 1 exactly when an entry is missed, naming it.
     let b = tmp.path().join("b");
-    let out = eha(&["run", "catalogue", "--jobs", "1"], &b);
-    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    let out = eha(&["run", "catalogue", "--jobs", "1", "--fail-on", "missed"], &b);
+    assert_eq!(
+        out.status.code(),
+        Some(if missed > 0 { 1 } else { 0 }),
+        "{missed} missed: {}\n{}",
+        out.stdout,
+        out.stderr
+    );
+    assert_eq!(missed > 0, out.stdout.contains("--fail-on missed:"), "{}", out.stdout);
     assert_eq!(rows_without_wall(&a), rows_without_wall(&b));
 
     // Shards 1/2 and 2/2, merged == unsharded.
@@ -144,6 +196,23 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         summary,
         "the same summary"
     );
+    // `--fail-on` on the merge too: a comma list, exit 1 when either condition is hit.
+    let m2 = tmp.path().join("merged-fail-on");
+    let out = run_with_timeout(
+        Command::new(release_bin("eha"))
+            .args(["campaign", "merge"])
+            .arg(&s1)
+            .arg(&s2)
+            .args(["--fail-on", "missed,unexpected", "--out"])
+            .arg(&m2),
+        TIMEOUT,
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(if missed + not_met > 0 { 1 } else { 0 }),
+        "{}",
+        out.stderr
+    );
 
     // A shard merged with itself, or alone, is refused.
     let again = tmp.path().join("again");
@@ -184,10 +253,27 @@ fn kill_campaign_records_every_trip_with_its_latency() {
     let results = json(dir.join("results.json"));
     let rows = results["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 100);
+    let out = eha(
+        &[
+            "run",
+            "kill",
+            "--mode",
+            "in-process",
+            "--jobs",
+            "2",
+            "--fail-on",
+            "missed",
+            "--fail-on",
+            "unexpected",
+        ],
+        &tmp.path().join("kill-fail-on"),
+    );
+    assert_eq!(out.status.code(), Some(0), "every kill as expected: {}", out.stdout);
     let mut times: Vec<f64> = Vec::new();
     for r in rows {
         assert_eq!(r["fault"], "controller_kill");
         assert_eq!(r["outcome"], "detected", "every kill detected: {r}");
+        assert_eq!(r["expectation"], "met", "{r}");
         assert!(
             r["detection_latency_ticks"].is_u64(),
             "latency recorded: {r}"
@@ -249,6 +335,18 @@ fn bad_campaigns_exit_2_with_one_line() {
             "name = \"bad\"\nbase = \"missing-base.toml\"\n".to_string(),
             "base",
         ),
+        (
+            "storm-in-grace.toml",
+            format!(
+                "{base}[[faults]]\nkind = \"overrun_storm\"\nmagnitudes = [2.0]\ntimes_s = [0.1]\nduration_s = 0.05\n"
+            ),
+            "interlock.overrun_grace_ms = 500",
+        ),
+        (
+            "bad-expect.toml",
+            format!("{base}[[faults]]\nkind = \"gust\"\ntimes_s = [0.5]\nexpect = [\"fine\"]\n"),
+            "faults[0].expect[0]",
+        ),
     ];
     for (file, text, needle) in cases {
         let path = tmp.path().join(file);
@@ -278,6 +376,7 @@ fn bad_campaigns_exit_2_with_one_line() {
         vec!["run", "catalogue", "--shard", "3/2"],
         vec!["run", "catalogue", "--jobs", "0"],
         vec!["run", "catalogue", "--mode", "warp"],
+        vec!["run", "catalogue", "--fail-on", "missed,errors"],
     ] {
         let out_dir = tmp.path().join("flags.out");
         let out = eha(&args, &out_dir);

@@ -297,3 +297,91 @@ pub fn finish(
         EXIT_OK
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(v: &[&str]) -> FailOnArgs {
+        FailOnArgs {
+            fail_on: v.iter().map(|s| s.to_string()).collect(),
+        }
+    }
+
+    #[test]
+    fn fail_on_takes_a_list_or_repeats() {
+        // clap splits `--fail-on missed,unexpected` at the comma; repeats append.
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            f: FailOnArgs,
+        }
+        use clap::Parser;
+        for argv in [
+            vec!["x", "--fail-on", "missed,unexpected"],
+            vec!["x", "--fail-on", "missed", "--fail-on", "unexpected"],
+            vec!["x", "--fail-on", "missed,unexpected,missed"],
+        ] {
+            let c = Cli::try_parse_from(&argv).unwrap();
+            assert_eq!(
+                c.f.parse().unwrap(),
+                [FailOn::Missed, FailOn::Unexpected],
+                "{argv:?}"
+            );
+        }
+        assert!(args(&[]).parse().unwrap().is_empty());
+        let e = args(&["missed", "errors"]).parse().unwrap_err().to_string();
+        assert!(e.contains("\"errors\"") && e.contains(FAIL_ON_VALUES), "{e}");
+        assert!(!e.contains('\n'));
+    }
+
+    #[test]
+    fn fail_on_names_the_entries_hit() {
+        let row = |id: usize, outcome: &str, expectation: &str| run::Row {
+            entry_id: id,
+            fault: "gust".into(),
+            magnitude: None,
+            t_inject_s: None,
+            duration_s: None,
+            params: Vec::new(),
+            seed: 1,
+            outcome: outcome.into(),
+            expected_outcomes: "detected".into(),
+            expectation: expectation.into(),
+            layer: None,
+            reason: None,
+            fault_tick: None,
+            trip_tick: None,
+            detection_latency_ticks: None,
+            detection_latency_ms: None,
+            attribution: None,
+            trips: 0,
+            max_error_after_fault_deg: None,
+            max_hold_error_deg: None,
+            max_chamber_pressure_bar: None,
+            final_surface_angle_deg: None,
+            trace_sha256: String::new(),
+            run_dir: String::new(),
+            error: String::new(),
+            wall_s: 0.0,
+        };
+        let rows = [
+            row(0, "detected", "met"),
+            row(1, "tolerated", "not_met"),
+            row(2, "missed", "not_met"),
+        ];
+        let both = [FailOn::Missed, FailOn::Unexpected];
+        assert_eq!(
+            fail_on_hits(&rows, &both),
+            [("missed", vec![2]), ("unexpected", vec![1, 2])]
+        );
+        assert!(fail_on_hits(&rows, &[]).is_empty(), "no --fail-on: no hit");
+        assert!(fail_on_hits(&rows[..1], &both).is_empty());
+        // A missed entry its group expects (`expect = ["missed"]`) is not unexpected, but still missed.
+        let known_gap = [row(3, "missed", "met")];
+        assert_eq!(
+            fail_on_hits(&known_gap, &both),
+            [("missed", vec![3])]
+        );
+    }
+}

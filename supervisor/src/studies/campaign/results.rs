@@ -228,3 +228,54 @@ pub fn read_shard(dir: &Path) -> Result<ShardInfo, CliError> {
         ))
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_the_verdict_and_latency_columns() {
+        let header = header(&["flight.airspeed_kmh".to_string()]);
+        for c in ["outcome", "expectation", "expected_outcomes", "detection_latency_ticks", "detection_latency_ms"] {
+            assert!(header.iter().any(|h| h == c), "{c}");
+        }
+        assert!(!header.iter().any(|h| h == "result"), "one verdict: no run `result` column");
+        let i = |c: &str| header.iter().position(|h| h == c).unwrap();
+        assert_eq!(i("expectation"), i("outcome") + 1, "side by side");
+        let row = Row {
+            entry_id: 3,
+            fault: "controller_kill".into(),
+            magnitude: Some(1.0),
+            t_inject_s: Some(0.6),
+            duration_s: None,
+            params: vec![("flight.airspeed_kmh".into(), 500.0)],
+            seed: 42,
+            outcome: "detected".into(),
+            expected_outcomes: "detected".into(),
+            expectation: "met".into(),
+            layer: Some("plant".into()),
+            reason: Some("plant-watchdog".into()),
+            fault_tick: Some(6001),
+            trip_tick: Some(6010),
+            detection_latency_ticks: Some(9),
+            detection_latency_ms: Some(0.9),
+            attribution: Some("process_failure".into()),
+            trips: 2,
+            max_error_after_fault_deg: Some(0.123),
+            max_hold_error_deg: None,
+            max_chamber_pressure_bar: Some(51.2),
+            final_surface_angle_deg: Some(7.9),
+            trace_sha256: "ab".into(),
+            run_dir: String::new(),
+            error: String::new(),
+            wall_s: 0.5,
+        };
+        let d = std::env::temp_dir().join(format!("eha-campaign-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("results.csv");
+        let paths = vec!["flight.airspeed_kmh".to_string()];
+        write_csv(&p, &paths, std::slice::from_ref(&row)).unwrap();
+        assert_eq!(read_csv(&p, &paths).unwrap(), vec![row]);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

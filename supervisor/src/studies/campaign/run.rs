@@ -407,3 +407,116 @@ pub fn classify(
         (None, None) => "nominal",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::studies::campaign::spec;
+
+    fn exp(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn outcomes_are_what_happened() {
+        let c = |inject, trip, err, result| classify(inject, trip, err, result, 0.5);
+        assert_eq!(c(Some(1000), Some(1000), None, "fail"), "detected");
+        assert_eq!(c(Some(1000), Some(999), None, "pass"), "false_trip");
+        assert_eq!(c(None, Some(5), None, "pass"), "false_trip");
+        // A fault entry is judged by the campaign alone: the run's own `fail` (say, the base's hold bound
+        // of 0.05 deg) does not make a tolerated fault anything else.
+        assert_eq!(c(Some(1000), None, Some(0.4), "fail"), "tolerated");
+        assert_eq!(c(Some(1000), None, Some(0.6), "pass"), "missed");
+        assert_eq!(c(Some(1000), None, None, "pass"), "missed");
+        assert_eq!(c(None, None, None, "fail"), "failed");
+        // `pass`, `ran` (nothing checked) and a value this version does not know: nothing failed.
+        for r in ["pass", "ran", "checked-later"] {
+            assert_eq!(c(None, None, None, r), "nominal", "{r}");
+        }
+    }
+
+    #[test]
+    fn expectation_is_whether_the_outcome_is_expected() {
+        let handled = exp(&spec::DEFAULT_FAULT_EXPECT);
+        assert_eq!(expectation("detected", &handled), "met");
+        assert_eq!(expectation("tolerated", &handled), "met");
+        assert_eq!(expectation("missed", &handled), "not_met");
+        assert_eq!(expectation("false_trip", &handled), "not_met");
+        assert_eq!(expectation("tolerated", &exp(&["detected"])), "not_met");
+        assert_eq!(expectation("missed", &exp(&["missed"])), "met");
+        assert_eq!(expectation("nominal", &exp(&["nominal"])), "met");
+        assert_eq!(expectation("failed", &exp(&["nominal"])), "not_met");
+        assert_eq!(expectation("error", &handled), "unknown");
+    }
+
+    fn entry(faults: &str) -> spec::Entry {
+        let text = format!("name = \"x\"\nbase = \"base-short.toml\"\n{faults}");
+        let c = spec::from_text(&text, "c.toml", spec::BaseFrom::Builtin, None).unwrap();
+        c.entries[0].clone()
+    }
+
+    fn row(e: &spec::Entry, report: Value) -> Row {
+        let trace = TraceData::from_columns(
+            vec!["t_s".into(), "setpoint_deg".into()],
+            vec![vec![0.0, 0.2, 0.4], vec![8.0, 8.0, 8.0]],
+        )
+        .unwrap();
+        let plan = RunPlan {
+            mode: Mode::InProcess,
+            jobs: 1,
+            tolerated_error_max_deg: 0.5,
+            out_dir: Path::new("/nonexistent"),
+            keep_runs: false,
+            progress: false,
+        };
+        row_of(e, &e.loaded, &report, &trace, &plan, String::new())
+    }
+
+    #[test]
+    fn rows_read_the_report_gracefully() {
+        // Without a fault the run's `result` decides nominal / failed; an unknown value or none is read
+        // like `ran`.
+        let e = entry("");
+        for (result, outcome, expectation) in [
+            (Some("pass"), "nominal", "met"),
+            (Some("ran"), "nominal", "met"),
+            (Some("something-new"), "nominal", "met"),
+            (None, "nominal", "met"),
+            (Some("fail"), "failed", "not_met"),
+        ] {
+            let mut report = serde_json::json!({"interlock": {"events": []}});
+            if let Some(r) = result {
+                report["result"] = r.into();
+            }
+            let r = row(&e, report);
+            assert_eq!(
+                (r.outcome.as_str(), r.expectation.as_str()),
+                (outcome, expectation),
+                "{result:?}"
+            );
+            assert_eq!(r.expected_outcomes, "nominal");
+        }
+        // A detection: its latency in ticks and in ms of the run's period.
+        let e = entry("[[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"detected\"]\n");
+        let ev = serde_json::json!({"first": true, "layer": "plant", "reason": "plant-watchdog",
+            "fault_tick": 1001, "trip_tick": 1010, "detection_latency_ticks": 9});
+        let r = row(
+            &e,
+            serde_json::json!({"result": "fail", "timing": {"period_ns": 100_000},
+                "interlock": {"events": [ev.clone()]}}),
+        );
+        assert_eq!((r.outcome.as_str(), r.expectation.as_str()), ("detected", "met"));
+        assert_eq!(r.expected_outcomes, "detected");
+        assert_eq!(r.detection_latency_ticks, Some(9));
+        assert_eq!(r.detection_latency_ms, Some(0.9));
+        let r = row(
+            &e,
+            serde_json::json!({"timing": {"period_ns": 50_000}, "interlock": {"events": [ev]}}),
+        );
+        assert_eq!(r.detection_latency_ms, Some(0.45));
+        // No trip and no controlled variable in the trace: missed, not what it expects.
+        let r = row(&e, serde_json::json!({"result": "pass", "interlock": {"events": []}}));
+        assert_eq!((r.outcome.as_str(), r.expectation.as_str()), ("missed", "not_met"));
+        assert_eq!(r.detection_latency_ms, None);
+    }
+}

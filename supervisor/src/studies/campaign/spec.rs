@@ -1006,6 +1006,85 @@ mod tests {
     }
 
     #[test]
+    fn overrun_storm_inside_the_grace_is_refused_with_the_reason() {
+        let storm = |base: &str, m: f64, t: f64, d: f64| {
+            format!(
+                "name = \"x\"\nbase = \"{base}\"\n[[faults]]\nkind = \"overrun_storm\"\n\
+                 magnitudes = [{m:?}]\ntimes_s = [{t:?}]\nduration_s = {d:?}\n"
+            )
+        };
+        // 0.1-0.15 s of a 0.4 s run: every miss inside the 500 ms grace, every other tick late.
+        let e = parse(&storm("base-short.toml", 2.0, 0.1, 0.05)).unwrap_err();
+        for needle in [
+            "entry 0",
+            "`faults[0]`",
+            "cannot be detected",
+            "interlock.overrun_grace_ms = 500",
+            "lengthen the base's duration_s",
+        ] {
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
+        assert!(!e.contains('\n'), "one line: {e}");
+        // Every tick late: the plant's command watchdog sees it inside the grace too.
+        parse(&storm("base-short.toml", 1.0, 0.1, 0.05)).unwrap();
+        // The catalogue's 0.9 s base: after the grace, or straddling its end, accepted; inside it, not.
+        parse(&storm("base-catalogue.toml", 2.0, 0.6, 0.05)).unwrap();
+        parse(&storm("base-catalogue.toml", 2.0, 0.45, 0.1)).unwrap();
+        let e = parse(&storm("base-catalogue.toml", 2.0, 0.4, 0.05)).unwrap_err();
+        assert!(e.contains("inject it later"), "{e}");
+        // Without a grace (swept to 0 ms) the same storm is the overrun policy's to see.
+        let no_grace = format!(
+            "{}[[sweep]]\npath = \"interlock.overrun_grace_ms\"\nvalues = [0.0]\n",
+            storm("base-short.toml", 2.0, 0.1, 0.05)
+        );
+        parse(&no_grace).unwrap();
+    }
+
+    #[test]
+    fn every_entry_carries_its_own_expectation() {
+        let base = "name = \"x\"\nbase = \"base-short.toml\"\n";
+        let c = parse(&format!(
+            "{base}[[faults]]\nkind = \"gust\"\nmagnitudes = [100.0]\ntimes_s = [0.1]\n\
+             [[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"tolerated\", \"detected\", \"detected\"]\n"
+        ))
+        .unwrap();
+        assert_eq!(c.entries[0].expect, DEFAULT_FAULT_EXPECT);
+        // In the outcomes' order, once each.
+        assert_eq!(c.entries[1].expect, ["detected", "tolerated"]);
+        let changed = parse(&format!(
+            "{base}[[faults]]\nkind = \"gust\"\nmagnitudes = [100.0]\ntimes_s = [0.1]\n\
+             [[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"detected\"]\n"
+        ))
+        .unwrap();
+        assert_ne!(c.sha256, changed.sha256, "the expectation decides a column");
+        let none = parse(base).unwrap();
+        assert_eq!(none.entries[0].expect, [NO_FAULT_EXPECT]);
+        for (bad, needle) in [
+            ("expect = [\"nope\"]", "faults[0].expect[0]"),
+            ("expect = [\"nominal\"]", "faults[0].expect[0]"),
+            ("expect = []", "faults[0].expect"),
+        ] {
+            let e = parse(&format!(
+                "{base}[[faults]]\nkind = \"gust\"\ntimes_s = [0.1]\n{bad}\n"
+            ))
+            .unwrap_err();
+            assert!(e.contains(needle) && e.contains("detected, tolerated"), "{e}");
+        }
+        // The catalogue: process and timing faults must be detected, the others detected or tolerated.
+        let cat = load("catalogue", None).unwrap();
+        for e in &cat.entries {
+            let kind = e.fault.as_ref().unwrap().kind.as_str();
+            let process = rt_core::contract::process_faults::ProcessFaultKind::from_name(kind).is_some();
+            let want: &[&str] = if process {
+                &["detected"]
+            } else {
+                &DEFAULT_FAULT_EXPECT
+            };
+            assert_eq!(e.expect, want, "{kind}");
+        }
+    }
+
+    #[test]
     fn shards_partition() {
         let s = Shard::parse("2/3").unwrap();
         assert!(s.owns(1) && s.owns(4) && !s.owns(0));

@@ -664,4 +664,98 @@ mod tests {
         assert_eq!(pct(&v, 100.0), 10);
         assert_eq!(pct(&[7], 90.0), 7);
     }
+
+    fn row(id: usize, fault: &str, outcome: &str, expectation: &str, lat: Option<u64>) -> Row {
+        Row {
+            entry_id: id,
+            fault: fault.into(),
+            magnitude: Some(1.0),
+            t_inject_s: Some(0.6),
+            duration_s: None,
+            params: Vec::new(),
+            seed: 1,
+            outcome: outcome.into(),
+            expected_outcomes: "detected|tolerated".into(),
+            expectation: expectation.into(),
+            layer: lat.map(|_| "plant".into()),
+            reason: None,
+            fault_tick: lat.map(|_| 6000),
+            trip_tick: lat.map(|l| 6000 + l),
+            detection_latency_ticks: lat,
+            detection_latency_ms: lat.map(|l| l as f64 * 0.1),
+            attribution: None,
+            trips: usize::from(lat.is_some()),
+            max_error_after_fault_deg: None,
+            max_hold_error_deg: None,
+            max_chamber_pressure_bar: None,
+            final_surface_angle_deg: None,
+            trace_sha256: String::new(),
+            run_dir: String::new(),
+            error: String::new(),
+            wall_s: 0.0,
+        }
+    }
+
+    fn info(n: usize) -> ShardInfo {
+        ShardInfo {
+            campaign: "t".into(),
+            description: String::new(),
+            campaign_sha256: "0".into(),
+            mode: "in-process".into(),
+            seed: 1,
+            tolerated_error_max_deg: 0.5,
+            entries_total: n,
+            shard: None,
+            entry_ids: (0..n).collect(),
+            param_paths: Vec::new(),
+            revision: "test".into(),
+        }
+    }
+
+    #[test]
+    fn coverage_is_detected_of_the_detectable() {
+        let rows = [
+            row(0, "a", "detected", "met", Some(0)),
+            row(1, "a", "detected", "met", Some(18)),
+            row(2, "b", "missed", "not_met", None),
+            row(3, "b", "tolerated", "met", None),
+            row(4, "c", "false_trip", "not_met", Some(3)),
+            row(5, "c", "error", "unknown", None),
+        ];
+        assert_eq!(coverage(&rows), (2, 3), "tolerated, false_trip, error not counted");
+        assert_eq!(
+            coverage_text(2, 3),
+            "2 of 3 detectable fault entries detected (66.7 %)"
+        );
+        assert!(coverage_text(0, 0).starts_with("no detectable"));
+        assert_eq!(expectation_totals(&rows), [3, 2, 1]);
+        let md = markdown(&info(rows.len()), &rows);
+        assert!(
+            md.contains("**Coverage: 2 of 3 detectable fault entries detected (66.7 %).**"),
+            "{md}"
+        );
+        // Latencies in ticks and ms; the entries not as expected listed with what they expected.
+        assert!(md.contains("| a | 2 | 2 | 2 | 0 (0) | 0 (0) | 18 (1.8) | 18 (1.8) |"), "{md}");
+        assert!(md.contains("| 2 | b | 1 | 0.6 | missed | detected|tolerated | not_met |"), "{md}");
+        assert!(md.contains("| 18 | 1.8 |"), "every trip has its ms: {md}");
+    }
+
+    #[test]
+    fn latency_plot_has_a_zero_lane_on_its_log_axis() {
+        assert!(latency_x(0) < ZERO_LANE_EDGE && ZERO_LANE_EDGE < 1.0 && AXIS_LO < latency_x(0));
+        assert_eq!(latency_x(18), 18.0);
+        let rows = [
+            row(0, "a", "detected", "met", Some(0)),
+            row(1, "b", "detected", "met", Some(2500)),
+        ];
+        assert_eq!(common_period_ns(&rows), Some(100_000.0));
+        let d = std::env::temp_dir().join(format!("eha-campaign-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("latency.svg");
+        plot_latency(&p, "t", &rows).unwrap();
+        let svg = std::fs::read_to_string(&p).unwrap();
+        assert!(svg.contains("log scale"), "the axis says so");
+        assert!(svg.contains("1000 (100 ms)"), "decades in ticks and ms");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }
