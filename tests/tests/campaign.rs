@@ -81,7 +81,11 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
             "entry {i}: a fault entry's outcome, not {outcome}: {r}"
         );
         // One verdict: the expectation is whether the outcome is one the entry expects.
-        let expected: Vec<&str> = r["expected_outcomes"].as_str().unwrap().split('|').collect();
+        let expected: Vec<&str> = r["expected_outcomes"]
+            .as_str()
+            .unwrap()
+            .split('|')
+            .collect();
         let want = if expected.contains(&outcome) {
             "met"
         } else {
@@ -107,7 +111,10 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
     assert_eq!(storm["expectation"], "met", "{storm}");
     // A process fault must be detected; a plant fault may be tolerated.
     assert_eq!(of("controller_kill")["expected_outcomes"], "detected");
-    assert_eq!(of("motor_phase_open")["expected_outcomes"], "detected|tolerated");
+    assert_eq!(
+        of("motor_phase_open")["expected_outcomes"],
+        "detected|tolerated"
+    );
     let count = |k: &str, v: &str| rows.iter().filter(|r| r[k] == v).count();
     let (missed, not_met) = (count("outcome", "missed"), count("expectation", "not_met"));
     let csv_header = std::fs::read_to_string(a.join("results.csv")).unwrap();
@@ -142,11 +149,17 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         assert!(summary.contains(needle), "summary has {needle}");
     }
     let svg = std::fs::read_to_string(a.join("plots/latency.svg")).unwrap();
-    assert!(svg.contains("log scale"), "the latency plot is on a log axis");
+    assert!(
+        svg.contains("log scale"),
+        "the latency plot is on a log axis"
+    );
 
     // Same seed, same rows; `--fail-on missed` exits 1 exactly when an entry is missed, naming it.
     let b = tmp.path().join("b");
-    let out = eha(&["run", "catalogue", "--jobs", "1", "--fail-on", "missed"], &b);
+    let out = eha(
+        &["run", "catalogue", "--jobs", "1", "--fail-on", "missed"],
+        &b,
+    );
     assert_eq!(
         out.status.code(),
         Some(if missed > 0 { 1 } else { 0 }),
@@ -154,7 +167,12 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         out.stdout,
         out.stderr
     );
-    assert_eq!(missed > 0, out.stdout.contains("--fail-on missed:"), "{}", out.stdout);
+    assert_eq!(
+        missed > 0,
+        out.stdout.contains("--fail-on missed:"),
+        "{}",
+        out.stdout
+    );
     assert_eq!(rows_without_wall(&a), rows_without_wall(&b));
 
     // Shards 1/2 and 2/2, merged == unsharded.
@@ -268,7 +286,12 @@ fn kill_campaign_records_every_trip_with_its_latency() {
         ],
         &tmp.path().join("kill-fail-on"),
     );
-    assert_eq!(out.status.code(), Some(0), "every kill as expected: {}", out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "every kill as expected: {}",
+        out.stdout
+    );
     let mut times: Vec<f64> = Vec::new();
     for r in rows {
         assert_eq!(r["fault"], "controller_kill");

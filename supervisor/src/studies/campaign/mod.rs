@@ -331,7 +331,10 @@ mod tests {
         }
         assert!(args(&[]).parse().unwrap().is_empty());
         let e = args(&["missed", "errors"]).parse().unwrap_err().to_string();
-        assert!(e.contains("\"errors\"") && e.contains(FAIL_ON_VALUES), "{e}");
+        assert!(
+            e.contains("\"errors\"") && e.contains(FAIL_ON_VALUES),
+            "{e}"
+        );
         assert!(!e.contains('\n'));
     }
 
@@ -379,9 +382,6 @@ mod tests {
         assert!(fail_on_hits(&rows[..1], &both).is_empty());
         // A missed entry its group expects (`expect = ["missed"]`) is not unexpected, but still missed.
         let known_gap = [row(3, "missed", "met")];
-        assert_eq!(
-            fail_on_hits(&known_gap, &both),
-            [("missed", vec![3])]
-        );
+        assert_eq!(fail_on_hits(&known_gap, &both), [("missed", vec![3])]);
     }
 }

@@ -236,10 +236,19 @@ mod tests {
     #[test]
     fn csv_round_trips_the_verdict_and_latency_columns() {
         let header = header(&["flight.airspeed_kmh".to_string()]);
-        for c in ["outcome", "expectation", "expected_outcomes", "detection_latency_ticks", "detection_latency_ms"] {
+        for c in [
+            "outcome",
+            "expectation",
+            "expected_outcomes",
+            "detection_latency_ticks",
+            "detection_latency_ms",
+        ] {
             assert!(header.iter().any(|h| h == c), "{c}");
         }
-        assert!(!header.iter().any(|h| h == "result"), "one verdict: no run `result` column");
+        assert!(
+            !header.iter().any(|h| h == "result"),
+            "one verdict: no run `result` column"
+        );
         let i = |c: &str| header.iter().position(|h| h == c).unwrap();
         assert_eq!(i("expectation"), i("outcome") + 1, "side by side");
         let row = Row {

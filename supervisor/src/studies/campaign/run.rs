@@ -497,7 +497,9 @@ mod tests {
             assert_eq!(r.expected_outcomes, "nominal");
         }
         // A detection: its latency in ticks and in ms of the run's period.
-        let e = entry("[[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"detected\"]\n");
+        let e = entry(
+            "[[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"detected\"]\n",
+        );
         let ev = serde_json::json!({"first": true, "layer": "plant", "reason": "plant-watchdog",
             "fault_tick": 1001, "trip_tick": 1010, "detection_latency_ticks": 9});
         let r = row(
@@ -505,7 +507,10 @@ mod tests {
             serde_json::json!({"result": "fail", "timing": {"period_ns": 100_000},
                 "interlock": {"events": [ev.clone()]}}),
         );
-        assert_eq!((r.outcome.as_str(), r.expectation.as_str()), ("detected", "met"));
+        assert_eq!(
+            (r.outcome.as_str(), r.expectation.as_str()),
+            ("detected", "met")
+        );
         assert_eq!(r.expected_outcomes, "detected");
         assert_eq!(r.detection_latency_ticks, Some(9));
         assert_eq!(r.detection_latency_ms, Some(0.9));
@@ -515,8 +520,14 @@ mod tests {
         );
         assert_eq!(r.detection_latency_ms, Some(0.45));
         // No trip and no controlled variable in the trace: missed, not what it expects.
-        let r = row(&e, serde_json::json!({"result": "pass", "interlock": {"events": []}}));
-        assert_eq!((r.outcome.as_str(), r.expectation.as_str()), ("missed", "not_met"));
+        let r = row(
+            &e,
+            serde_json::json!({"result": "pass", "interlock": {"events": []}}),
+        );
+        assert_eq!(
+            (r.outcome.as_str(), r.expectation.as_str()),
+            ("missed", "not_met")
+        );
         assert_eq!(r.detection_latency_ms, None);
     }
 }

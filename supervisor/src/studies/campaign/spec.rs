@@ -628,10 +628,9 @@ pub fn from_text(
                 check_overrun_grace(&esrc, f, &probe.scenario, timing.period_ns, timing.ticks)?;
             }
             loaded.source = format!("{} entry {id}", src);
-            let expect = fp.as_ref().map_or_else(
-                || vec![NO_FAULT_EXPECT.to_string()],
-                |f| f.expect.clone(),
-            );
+            let expect = fp
+                .as_ref()
+                .map_or_else(|| vec![NO_FAULT_EXPECT.to_string()], |f| f.expect.clone());
             hasher.update(format!("entry {id}\nexpect {}\n", expect.join("|")).as_bytes());
             hasher.update(text.as_bytes());
             entries.push(Entry {
@@ -680,7 +679,10 @@ fn check_overrun_grace(
     // The campaign's fault alone, planned as the run plans it (its default span included).
     let mut one = s.clone();
     one.faults.retain(|x| {
-        x.kind == f.kind && x.t_s == f.t_s && x.magnitude == f.magnitude && x.duration_s == f.duration_s
+        x.kind == f.kind
+            && x.t_s == f.t_s
+            && x.magnitude == f.magnitude
+            && x.duration_s == f.duration_s
     });
     one.faults.truncate(1);
     let plan = ProcessFaultPlan::from_scenario(&one, period_ns)
@@ -1068,13 +1070,17 @@ mod tests {
                 "{base}[[faults]]\nkind = \"gust\"\ntimes_s = [0.1]\n{bad}\n"
             ))
             .unwrap_err();
-            assert!(e.contains(needle) && e.contains("detected, tolerated"), "{e}");
+            assert!(
+                e.contains(needle) && e.contains("detected, tolerated"),
+                "{e}"
+            );
         }
         // The catalogue: process and timing faults must be detected, the others detected or tolerated.
         let cat = load("catalogue", None).unwrap();
         for e in &cat.entries {
             let kind = e.fault.as_ref().unwrap().kind.as_str();
-            let process = rt_core::contract::process_faults::ProcessFaultKind::from_name(kind).is_some();
+            let process =
+                rt_core::contract::process_faults::ProcessFaultKind::from_name(kind).is_some();
             let want: &[&str] = if process {
                 &["detected"]
             } else {

@@ -329,10 +329,7 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
         }
     }
 
-    let unexpected: Vec<&Row> = rows
-        .iter()
-        .filter(|r| r.expectation == "not_met")
-        .collect();
+    let unexpected: Vec<&Row> = rows.iter().filter(|r| r.expectation == "not_met").collect();
     let _ = writeln!(m, "\n## Not as expected\n");
     if unexpected.is_empty() {
         let _ = writeln!(m, "None: every entry's outcome is one it expects.");
@@ -607,7 +604,10 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
     let (zx, zy) = chart.backend_coord(&(ZERO_LANE_X, y_lo));
     body.draw(&Text::new(
         "0",
-        (zx - 4 - body.get_base_pixel().0, zy + 6 - body.get_base_pixel().1),
+        (
+            zx - 4 - body.get_base_pixel().0,
+            zy + 6 - body.get_base_pixel().1,
+        ),
         (FONT, 14).into_font(),
     ))
     .map_err(|e| err(&e))?;
@@ -722,7 +722,11 @@ mod tests {
             row(4, "c", "false_trip", "not_met", Some(3)),
             row(5, "c", "error", "unknown", None),
         ];
-        assert_eq!(coverage(&rows), (2, 3), "tolerated, false_trip, error not counted");
+        assert_eq!(
+            coverage(&rows),
+            (2, 3),
+            "tolerated, false_trip, error not counted"
+        );
         assert_eq!(
             coverage_text(2, 3),
             "2 of 3 detectable fault entries detected (66.7 %)"
@@ -735,8 +739,14 @@ mod tests {
             "{md}"
         );
         // Latencies in ticks and ms; the entries not as expected listed with what they expected.
-        assert!(md.contains("| a | 2 | 2 | 2 | 0 (0) | 0 (0) | 18 (1.8) | 18 (1.8) |"), "{md}");
-        assert!(md.contains("| 2 | b | 1 | 0.6 | missed | detected|tolerated | not_met |"), "{md}");
+        assert!(
+            md.contains("| a | 2 | 2 | 2 | 0 (0) | 0 (0) | 18 (1.8) | 18 (1.8) |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 2 | b | 1 | 0.6 | missed | detected|tolerated | not_met |"),
+            "{md}"
+        );
         assert!(md.contains("| 18 | 1.8 |"), "every trip has its ms: {md}");
     }
 
