@@ -197,6 +197,11 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
             let _ = writeln!(m, "| {o} | {n} |");
         }
     }
+    let trips = rows.iter().filter(|r| r.trip_tick.is_some()).count();
+    let _ = writeln!(
+        m,
+        "\n{trips} entries tripped the interlock; each is listed below with its layer, ticks and latency."
+    );
     let e = expectation_totals(rows);
     let _ = writeln!(
         m,
@@ -209,11 +214,7 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
             let _ = writeln!(m, "| {x} | {n} |");
         }
     }
-    let trips = rows.iter().filter(|r| r.trip_tick.is_some()).count();
-    let _ = writeln!(
-        m,
-        "\n{trips} entries tripped the interlock; each is listed below with its layer, ticks and latency.\n"
-    );
+    m.push('\n');
 
     let _ = writeln!(m, "## Outcome matrix (fault kind x magnitude)\n");
     let _ = write!(m, "| fault | magnitude | entries |");
@@ -347,7 +348,8 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
                 mag_label(r.magnitude),
                 opt(&r.t_inject_s),
                 r.outcome,
-                r.expected_outcomes,
+                // `|` would end the table's cell.
+                r.expected_outcomes.replace('|', ", "),
                 r.expectation,
             );
         }
@@ -554,7 +556,7 @@ fn plot_latency(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErro
     let y_range = -0.5..(n as f64 - 0.5);
     let mut chart = ChartBuilder::on(&body)
         .margin(12)
-        .margin_right(40)
+        .margin_right(80)
         .x_label_area_size(50)
         .y_label_area_size(280)
         .build_cartesian_2d((AXIS_LO..x_max).log_scale(), y_range.clone())
@@ -744,7 +746,7 @@ mod tests {
             "{md}"
         );
         assert!(
-            md.contains("| 2 | b | 1 | 0.6 | missed | detected|tolerated | not_met |"),
+            md.contains("| 2 | b | 1 | 0.6 | missed | detected, tolerated | not_met |"),
             "{md}"
         );
         assert!(md.contains("| 18 | 1.8 |"), "every trip has its ms: {md}");
