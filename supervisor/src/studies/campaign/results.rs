@@ -31,21 +31,23 @@ pub struct ShardInfo {
 
 /// The fixed columns before the parameters, and after them.
 const LEAD: [&str; 5] = ["entry_id", "fault", "magnitude", "t_inject_s", "duration_s"];
-const TAIL: [&str; 18] = [
+const TAIL: [&str; 20] = [
     "seed",
     "outcome",
+    "expectation",
+    "expected_outcomes",
     "layer",
     "reason",
     "fault_tick",
     "trip_tick",
     "detection_latency_ticks",
+    "detection_latency_ms",
     "attribution",
     "trips",
     "max_error_after_fault_deg",
     "max_hold_error_deg",
     "max_chamber_pressure_bar",
     "final_surface_angle_deg",
-    "result",
     "trace_sha256",
     "run_dir",
     "error",
@@ -88,18 +90,20 @@ pub fn write_csv(path: &Path, param_paths: &[String], rows: &[Row]) -> Result<()
         rec.extend([
             r.seed.to_string(),
             r.outcome.clone(),
+            r.expectation.clone(),
+            r.expected_outcomes.clone(),
             s(&r.layer),
             s(&r.reason),
             u(r.fault_tick),
             u(r.trip_tick),
             u(r.detection_latency_ticks),
+            f(r.detection_latency_ms),
             s(&r.attribution),
             r.trips.to_string(),
             f(r.max_error_after_fault_deg),
             f(r.max_hold_error_deg),
             f(r.max_chamber_pressure_bar),
             f(r.final_surface_angle_deg),
-            r.result.clone(),
             r.trace_sha256.clone(),
             r.run_dir.clone(),
             r.error.clone(),
@@ -168,22 +172,24 @@ pub fn read_csv(path: &Path, param_paths: &[String]) -> Result<Vec<Row>, CliErro
             params,
             seed: ou(t)?.ok_or_else(|| bad("seed"))?,
             outcome: col(t + 1).to_string(),
-            layer: os(t + 2),
-            reason: os(t + 3),
-            fault_tick: ou(t + 4)?,
-            trip_tick: ou(t + 5)?,
-            detection_latency_ticks: ou(t + 6)?,
-            attribution: os(t + 7),
-            trips: ou(t + 8)?.unwrap_or(0) as usize,
-            max_error_after_fault_deg: of(t + 9)?,
-            max_hold_error_deg: of(t + 10)?,
-            max_chamber_pressure_bar: of(t + 11)?,
-            final_surface_angle_deg: of(t + 12)?,
-            result: col(t + 13).to_string(),
-            trace_sha256: col(t + 14).to_string(),
-            run_dir: col(t + 15).to_string(),
-            error: col(t + 16).to_string(),
-            wall_s: of(t + 17)?.unwrap_or(0.0),
+            expectation: col(t + 2).to_string(),
+            expected_outcomes: col(t + 3).to_string(),
+            layer: os(t + 4),
+            reason: os(t + 5),
+            fault_tick: ou(t + 6)?,
+            trip_tick: ou(t + 7)?,
+            detection_latency_ticks: ou(t + 8)?,
+            detection_latency_ms: of(t + 9)?,
+            attribution: os(t + 10),
+            trips: ou(t + 11)?.unwrap_or(0) as usize,
+            max_error_after_fault_deg: of(t + 12)?,
+            max_hold_error_deg: of(t + 13)?,
+            max_chamber_pressure_bar: of(t + 14)?,
+            final_surface_angle_deg: of(t + 15)?,
+            trace_sha256: col(t + 16).to_string(),
+            run_dir: col(t + 17).to_string(),
+            error: col(t + 18).to_string(),
+            wall_s: of(t + 19)?.unwrap_or(0.0),
         });
     }
     Ok(rows)
@@ -221,4 +227,64 @@ pub fn read_shard(dir: &Path) -> Result<ShardInfo, CliError> {
             e.to_string().replace('\n', " ")
         ))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_the_verdict_and_latency_columns() {
+        let header = header(&["flight.airspeed_kmh".to_string()]);
+        for c in [
+            "outcome",
+            "expectation",
+            "expected_outcomes",
+            "detection_latency_ticks",
+            "detection_latency_ms",
+        ] {
+            assert!(header.iter().any(|h| h == c), "{c}");
+        }
+        assert!(
+            !header.iter().any(|h| h == "result"),
+            "one verdict: no run `result` column"
+        );
+        let i = |c: &str| header.iter().position(|h| h == c).unwrap();
+        assert_eq!(i("expectation"), i("outcome") + 1, "side by side");
+        let row = Row {
+            entry_id: 3,
+            fault: "controller_kill".into(),
+            magnitude: Some(1.0),
+            t_inject_s: Some(0.6),
+            duration_s: None,
+            params: vec![("flight.airspeed_kmh".into(), 500.0)],
+            seed: 42,
+            outcome: "detected".into(),
+            expected_outcomes: "detected".into(),
+            expectation: "met".into(),
+            layer: Some("plant".into()),
+            reason: Some("plant-watchdog".into()),
+            fault_tick: Some(6001),
+            trip_tick: Some(6010),
+            detection_latency_ticks: Some(9),
+            detection_latency_ms: Some(0.9),
+            attribution: Some("process_failure".into()),
+            trips: 2,
+            max_error_after_fault_deg: Some(0.123),
+            max_hold_error_deg: None,
+            max_chamber_pressure_bar: Some(51.2),
+            final_surface_angle_deg: Some(7.9),
+            trace_sha256: "ab".into(),
+            run_dir: String::new(),
+            error: String::new(),
+            wall_s: 0.5,
+        };
+        let d = std::env::temp_dir().join(format!("eha-campaign-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("results.csv");
+        let paths = vec!["flight.airspeed_kmh".to_string()];
+        write_csv(&p, &paths, std::slice::from_ref(&row)).unwrap();
+        assert_eq!(read_csv(&p, &paths).unwrap(), vec![row]);
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

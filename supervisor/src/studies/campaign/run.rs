@@ -15,10 +15,10 @@ use crate::error::CliError;
 use crate::outputs::trace::{read_trace_csv, TraceData};
 use crate::studies::evaluate::controlled_deg;
 use crate::studies::scenarios::Loaded;
-use crate::studies::sim::{run_in_process, SimOptions};
+use crate::studies::sim::{resolve_timing, run_in_process, SimOptions};
 use crate::studies::sim_cmd::{build_report, write_run_dir};
 
-/// The outcomes of an entry (documented in `supervisor/campaigns/README.md`).
+/// The outcomes of an entry: what happened (documented in `supervisor/campaigns/README.md`).
 pub const OUTCOMES: [&str; 7] = [
     "detected",
     "tolerated",
@@ -42,13 +42,22 @@ pub struct Row {
     #[serde(serialize_with = "params_as_map")]
     pub params: Vec<(String, f64)>,
     pub seed: u64,
+    /// What happened: one of [`OUTCOMES`].
     pub outcome: String,
+    /// The outcomes the entry expects, `|`-separated (its fault group's `expect`; `nominal` without a
+    /// fault).
+    pub expected_outcomes: String,
+    /// Whether the entry's own expectation held: `met` (the outcome is one it expects), `not_met`, or
+    /// `unknown` (an `error` entry: it did not run).
+    pub expectation: String,
     /// The first detection (null when nothing tripped).
     pub layer: Option<String>,
     pub reason: Option<String>,
     pub fault_tick: Option<u64>,
     pub trip_tick: Option<u64>,
     pub detection_latency_ticks: Option<u64>,
+    /// The same latency in ms (ticks x the entry's period).
+    pub detection_latency_ms: Option<f64>,
     pub attribution: Option<String>,
     /// Every interlock event of the run.
     pub trips: usize,
@@ -59,8 +68,6 @@ pub struct Row {
     /// Max of both chamber pressures over the run, bar (absolute).
     pub max_chamber_pressure_bar: Option<f64>,
     pub final_surface_angle_deg: Option<f64>,
-    /// The run's result against its scenario's expectations (`pass` / `fail`), or `error`.
-    pub result: String,
     pub trace_sha256: String,
     /// The entry's run directory, relative to the campaign's (empty when not kept).
     pub run_dir: String,
@@ -261,18 +268,20 @@ fn base_row(e: &Entry, run_dir: String) -> Row {
         params: e.params.clone(),
         seed: e.seed,
         outcome: "error".into(),
+        expected_outcomes: e.expect.join("|"),
+        expectation: "unknown".into(),
         layer: None,
         reason: None,
         fault_tick: None,
         trip_tick: None,
         detection_latency_ticks: None,
+        detection_latency_ms: None,
         attribution: None,
         trips: 0,
         max_error_after_fault_deg: None,
         max_hold_error_deg: None,
         max_chamber_pressure_bar: None,
         final_surface_angle_deg: None,
-        result: "error".into(),
         trace_sha256: String::new(),
         run_dir,
         error: String::new(),
@@ -301,7 +310,10 @@ fn row_of(
     run_dir: String,
 ) -> Row {
     let mut r = base_row(e, run_dir);
-    r.result = report["result"].as_str().unwrap_or("error").to_string();
+    // The run's own verdict on its scenario's [expect]: only an entry without a fault uses it (`failed`
+    // when it is `fail`; `pass`, `ran` - nothing was checked - or any value this version does not know
+    // count as nothing failed). A fault entry is judged by the campaign's outcome alone.
+    let run_result = report["result"].as_str().unwrap_or("ran");
     r.trace_sha256 = report["trace_sha256"].as_str().unwrap_or("").to_string();
     let events = report["interlock"]["events"]
         .as_array()
@@ -342,34 +354,180 @@ fn row_of(
     r.final_surface_angle_deg = data
         .column("elevator_angle_deg")
         .and_then(|c| c.last().copied());
-    let period_ns = report["timing"]["period_ns"].as_u64().unwrap_or(100_000);
-    r.outcome = classify(&r, e, period_ns, plan.tolerated_error_max_deg).to_string();
+    let period_ns = report["timing"]["period_ns"]
+        .as_u64()
+        .filter(|p| *p > 0)
+        .or_else(|| resolve_timing(&mut l.clone()).ok().map(|t| t.period_ns))
+        .unwrap_or(100_000);
+    r.detection_latency_ms = r
+        .detection_latency_ticks
+        .map(|t| (t as f64 * period_ns as f64) / 1e6);
+    let inject_tick = e
+        .fault
+        .as_ref()
+        .map(|f| rt_core::contract::scenario::tick_of(f.t_s, period_ns));
+    r.outcome = classify(
+        inject_tick,
+        r.trip_tick,
+        r.max_error_after_fault_deg,
+        run_result,
+        plan.tolerated_error_max_deg,
+    )
+    .to_string();
+    r.expectation = expectation(&r.outcome, &e.expect).to_string();
     r
 }
 
-/// The outcome of a finished run (README: outcomes).
-fn classify(r: &Row, e: &Entry, period_ns: u64, tolerated: f64) -> &'static str {
-    if r.result != "pass" && r.result != "fail" {
-        return "error";
+/// Whether an entry's outcome is one it expects: `met`, `not_met`, or `unknown` for an `error` entry.
+pub fn expectation(outcome: &str, expect: &[String]) -> &'static str {
+    if outcome == "error" {
+        "unknown"
+    } else if expect.iter().any(|x| x == outcome) {
+        "met"
+    } else {
+        "not_met"
     }
-    let tripped = r.trip_tick.is_some();
-    match &e.fault {
-        Some(f) => {
-            let inject = rt_core::contract::scenario::tick_of(f.t_s, period_ns);
-            if tripped {
-                if r.trip_tick.unwrap_or(0) >= inject {
-                    "detected"
-                } else {
-                    "false_trip"
-                }
-            } else if r.max_error_after_fault_deg.is_some_and(|x| x <= tolerated) {
-                "tolerated"
-            } else {
-                "missed"
-            }
+}
+
+/// The outcome of a finished run (README: outcomes): `inject_tick` is the fault's (None: no fault),
+/// `trip_tick` the first detection's, `run_result` the run's own verdict (report.json `result`).
+pub fn classify(
+    inject_tick: Option<u64>,
+    trip_tick: Option<u64>,
+    max_error_after_fault_deg: Option<f64>,
+    run_result: &str,
+    tolerated: f64,
+) -> &'static str {
+    match (inject_tick, trip_tick) {
+        (Some(k), Some(t)) if t >= k => "detected",
+        (_, Some(_)) => "false_trip",
+        (Some(_), None) if max_error_after_fault_deg.is_some_and(|x| x <= tolerated) => "tolerated",
+        (Some(_), None) => "missed",
+        (None, None) if run_result == "fail" => "failed",
+        (None, None) => "nominal",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::studies::campaign::spec;
+
+    fn exp(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn outcomes_are_what_happened() {
+        let c = |inject, trip, err, result| classify(inject, trip, err, result, 0.5);
+        assert_eq!(c(Some(1000), Some(1000), None, "fail"), "detected");
+        assert_eq!(c(Some(1000), Some(999), None, "pass"), "false_trip");
+        assert_eq!(c(None, Some(5), None, "pass"), "false_trip");
+        // A fault entry is judged by the campaign alone: the run's own `fail` (say, the base's hold bound
+        // of 0.05 deg) does not make a tolerated fault anything else.
+        assert_eq!(c(Some(1000), None, Some(0.4), "fail"), "tolerated");
+        assert_eq!(c(Some(1000), None, Some(0.6), "pass"), "missed");
+        assert_eq!(c(Some(1000), None, None, "pass"), "missed");
+        assert_eq!(c(None, None, None, "fail"), "failed");
+        // `pass`, `ran` (nothing checked) and a value this version does not know: nothing failed.
+        for r in ["pass", "ran", "checked-later"] {
+            assert_eq!(c(None, None, None, r), "nominal", "{r}");
         }
-        None if tripped => "false_trip",
-        None if r.result == "pass" => "nominal",
-        None => "failed",
+    }
+
+    #[test]
+    fn expectation_is_whether_the_outcome_is_expected() {
+        let handled = exp(&spec::DEFAULT_FAULT_EXPECT);
+        assert_eq!(expectation("detected", &handled), "met");
+        assert_eq!(expectation("tolerated", &handled), "met");
+        assert_eq!(expectation("missed", &handled), "not_met");
+        assert_eq!(expectation("false_trip", &handled), "not_met");
+        assert_eq!(expectation("tolerated", &exp(&["detected"])), "not_met");
+        assert_eq!(expectation("missed", &exp(&["missed"])), "met");
+        assert_eq!(expectation("nominal", &exp(&["nominal"])), "met");
+        assert_eq!(expectation("failed", &exp(&["nominal"])), "not_met");
+        assert_eq!(expectation("error", &handled), "unknown");
+    }
+
+    fn entry(faults: &str) -> spec::Entry {
+        let text = format!("name = \"x\"\nbase = \"base-short.toml\"\n{faults}");
+        let c = spec::from_text(&text, "c.toml", spec::BaseFrom::Builtin, None).unwrap();
+        c.entries[0].clone()
+    }
+
+    fn row(e: &spec::Entry, report: Value) -> Row {
+        let trace = TraceData::from_columns(
+            vec!["t_s".into(), "setpoint_deg".into()],
+            vec![vec![0.0, 0.2, 0.4], vec![8.0, 8.0, 8.0]],
+        )
+        .unwrap();
+        let plan = RunPlan {
+            mode: Mode::InProcess,
+            jobs: 1,
+            tolerated_error_max_deg: 0.5,
+            out_dir: Path::new("/nonexistent"),
+            keep_runs: false,
+            progress: false,
+        };
+        row_of(e, &e.loaded, &report, &trace, &plan, String::new())
+    }
+
+    #[test]
+    fn rows_read_the_report_gracefully() {
+        // Without a fault the run's `result` decides nominal / failed; an unknown value or none is read
+        // like `ran`.
+        let e = entry("");
+        for (result, outcome, expectation) in [
+            (Some("pass"), "nominal", "met"),
+            (Some("ran"), "nominal", "met"),
+            (Some("something-new"), "nominal", "met"),
+            (None, "nominal", "met"),
+            (Some("fail"), "failed", "not_met"),
+        ] {
+            let mut report = serde_json::json!({"interlock": {"events": []}});
+            if let Some(r) = result {
+                report["result"] = r.into();
+            }
+            let r = row(&e, report);
+            assert_eq!(
+                (r.outcome.as_str(), r.expectation.as_str()),
+                (outcome, expectation),
+                "{result:?}"
+            );
+            assert_eq!(r.expected_outcomes, "nominal");
+        }
+        // A detection: its latency in ticks and in ms of the run's period.
+        let e = entry(
+            "[[faults]]\nkind = \"controller_kill\"\ntimes_s = [0.1]\nexpect = [\"detected\"]\n",
+        );
+        let ev = serde_json::json!({"first": true, "layer": "plant", "reason": "plant-watchdog",
+            "fault_tick": 1001, "trip_tick": 1010, "detection_latency_ticks": 9});
+        let r = row(
+            &e,
+            serde_json::json!({"result": "fail", "timing": {"period_ns": 100_000},
+                "interlock": {"events": [ev.clone()]}}),
+        );
+        assert_eq!(
+            (r.outcome.as_str(), r.expectation.as_str()),
+            ("detected", "met")
+        );
+        assert_eq!(r.expected_outcomes, "detected");
+        assert_eq!(r.detection_latency_ticks, Some(9));
+        assert_eq!(r.detection_latency_ms, Some(0.9));
+        let r = row(
+            &e,
+            serde_json::json!({"timing": {"period_ns": 50_000}, "interlock": {"events": [ev]}}),
+        );
+        assert_eq!(r.detection_latency_ms, Some(0.45));
+        // No trip and no controlled variable in the trace: missed, not what it expects.
+        let r = row(
+            &e,
+            serde_json::json!({"result": "pass", "interlock": {"events": []}}),
+        );
+        assert_eq!(
+            (r.outcome.as_str(), r.expectation.as_str()),
+            ("missed", "not_met")
+        );
+        assert_eq!(r.detection_latency_ms, None);
     }
 }
