@@ -20,6 +20,9 @@ pub struct MergeArgs {
     pub out: Option<PathBuf>,
     #[command(flatten)]
     pub fail_on: super::FailOnArgs,
+    /// Print the account as one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `eha campaign merge`.
@@ -93,5 +96,5 @@ pub fn run(a: &MergeArgs) -> CliResult {
     };
     super::results::write_shard(&dir.join("shard.json"), &info)?;
     let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
-    super::finish(&dir, &info, &rows, wall, &fail_on)
+    super::finish(&dir, &info, &rows, wall, &fail_on, a.json)
 }

@@ -37,7 +37,15 @@ pub enum CampaignCommand {
     /// Merge shard directories of one campaign into the unsharded result.
     Merge(merge::MergeArgs),
     /// List the built-in campaigns.
-    List,
+    List(ListArgs),
+}
+
+/// Arguments of `eha campaign list`.
+#[derive(Debug, clap::Args)]
+pub struct ListArgs {
+    /// One JSON array of {name, entries, mode, description}.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `eha campaign run`.
@@ -45,10 +53,10 @@ pub enum CampaignCommand {
 pub struct RunArgs {
     /// Campaign file, or a built-in name (catalogue, kill, montecarlo).
     pub campaign: String,
-    /// Workers for in-process and lockstep entries (real-time entries run one at a time). Default: the
-    /// machine's CPUs.
-    #[arg(long, value_name = "N")]
-    pub jobs: Option<usize>,
+    /// Workers for in-process and lockstep entries, 1 to 1024 (real-time entries run one at a time).
+    /// Default: the machine's CPUs.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=1024))]
+    pub jobs: Option<u16>,
     /// Run only shard I of N (1-based): the entries whose id % N == I - 1. `eha campaign merge` joins them.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -67,6 +75,9 @@ pub struct RunArgs {
     pub dry_run: bool,
     #[command(flatten)]
     pub fail_on: FailOnArgs,
+    /// Print the account as one JSON object (no progress bar; errors as one JSON object on stderr).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `--fail-on`, shared by `run` and `merge`.
@@ -138,7 +149,8 @@ pub fn run(args: &CampaignArgs) -> CliResult {
     match &args.command {
         CampaignCommand::Run(a) => run_campaign(a),
         CampaignCommand::Merge(a) => merge::run(a),
-        CampaignCommand::List => {
+        CampaignCommand::List(a) => {
+            let mut list = Vec::new();
             for (name, text) in spec::BUILTINS {
                 let c = spec::from_text(
                     text,
@@ -146,12 +158,24 @@ pub fn run(args: &CampaignArgs) -> CliResult {
                     spec::BaseFrom::Builtin,
                     None,
                 )?;
-                println!(
-                    "{name:<12} {:>5} entries  {:<10}  {}",
-                    c.entries.len(),
-                    c.mode.name(),
-                    c.description
-                );
+                if a.json {
+                    list.push(serde_json::json!({
+                        "name": name,
+                        "entries": c.entries.len(),
+                        "mode": c.mode.name(),
+                        "description": c.description,
+                    }));
+                } else {
+                    println!(
+                        "{name:<12} {:>5} entries  {:<10}  {}",
+                        c.entries.len(),
+                        c.mode.name(),
+                        c.description
+                    );
+                }
+            }
+            if a.json {
+                println!("{}", serde_json::Value::Array(list));
             }
             Ok(EXIT_OK)
         }
@@ -160,17 +184,7 @@ pub fn run(args: &CampaignArgs) -> CliResult {
 
 fn run_campaign(a: &RunArgs) -> CliResult {
     let jobs = match a.jobs {
-        Some(0) => {
-            return Err(CliError::invalid(
-                "--jobs 0: out of range (valid 1 to 1024)",
-            ))
-        }
-        Some(j) if j > 1024 => {
-            return Err(CliError::invalid(format!(
-                "--jobs {j}: out of range (valid 1 to 1024)"
-            )))
-        }
-        Some(j) => j,
+        Some(j) => usize::from(j),
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let shard = a.shard.as_deref().map(spec::Shard::parse).transpose()?;
@@ -189,6 +203,18 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         .iter()
         .filter(|e| shard.is_none_or(|s| s.owns(e.id)))
         .collect();
+    if a.dry_run && a.json {
+        let v = serde_json::json!({
+            "source": c.source,
+            "campaign": c.name,
+            "entries": c.entries.len(),
+            "entries_in_shard": mine.len(),
+            "mode": c.mode.name(),
+            "sha256": c.sha256,
+        });
+        println!("{v}");
+        return Ok(EXIT_OK);
+    }
     if a.dry_run {
         println!(
             "{}: ok: campaign '{}', {} entries ({} in this shard), mode {}, sha256 {}",
@@ -229,11 +255,11 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         tolerated_error_max_deg: c.tolerated_error_max_deg,
         out_dir: &dir,
         keep_runs: a.keep_runs,
-        progress: true,
+        progress: !a.json,
     };
     let rows = run::run_entries(&mine, &plan)?;
     let wall = t0.elapsed().as_secs_f64();
-    finish(&dir, &info, &rows, wall, &fail_on)
+    finish(&dir, &info, &rows, wall, &fail_on, a.json)
 }
 
 /// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry
@@ -245,11 +271,45 @@ pub fn finish(
     rows: &[run::Row],
     wall_s: f64,
     fail_on: &[FailOn],
+    json: bool,
 ) -> CliResult {
     results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
     results::write_json(&dir.join("results.json"), info, rows)?;
     summary::write_summary(dir, info, rows)?;
     let t = summary::totals(rows);
+    let hits = fail_on_hits(rows, fail_on);
+    let code = if t[6] > 0 || !hits.is_empty() {
+        EXIT_FAILED
+    } else {
+        EXIT_OK
+    };
+    if json {
+        let e = summary::expectation_totals(rows);
+        let (detected, detectable) = summary::coverage(rows);
+        let outcomes: serde_json::Map<String, serde_json::Value> = run::OUTCOMES
+            .iter()
+            .zip(t)
+            .map(|(o, n)| (o.to_string(), n.into()))
+            .collect();
+        let v = serde_json::json!({
+            "campaign": info.campaign,
+            "mode": info.mode,
+            "entries": rows.len(),
+            "wall_s": wall_s,
+            "outcomes": outcomes,
+            "expectation": { "met": e[0], "not_met": e[1], "unknown": e[2] },
+            "coverage": {
+                "detected": detected,
+                "detectable": detectable,
+                "pct": (detectable > 0).then(|| 100.0 * detected as f64 / detectable as f64),
+            },
+            "fail_on": hits.iter().map(|(n, ids)| serde_json::json!({ "condition": n, "ids": ids })).collect::<Vec<_>>(),
+            "dir": dir.display().to_string(),
+            "exit_code": code,
+        });
+        println!("{v}");
+        return Ok(code);
+    }
     let counts: Vec<String> = run::OUTCOMES
         .iter()
         .zip(t)
@@ -281,7 +341,6 @@ pub fn finish(
         "  files: {} (summary.md, results.csv, results.json)",
         dir.display()
     );
-    let hits = fail_on_hits(rows, fail_on);
     for (name, ids) in &hits {
         let shown: Vec<String> = ids.iter().take(20).map(|i| i.to_string()).collect();
         println!(
@@ -291,11 +350,7 @@ pub fn finish(
             if ids.len() > 20 { ", ..." } else { "" }
         );
     }
-    Ok(if t[6] > 0 || !hits.is_empty() {
-        EXIT_FAILED
-    } else {
-        EXIT_OK
-    })
+    Ok(code)
 }
 
 #[cfg(test)]
