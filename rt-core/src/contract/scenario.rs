@@ -523,7 +523,7 @@ fn overrides(
             expected,
             found,
         } => {
-            let valid = EhaParams::range_text(&path).unwrap_or_else(|| format!("{expected}"));
+            let valid = EhaParams::range_text(&path).unwrap_or_else(|| expected.to_string());
             ScenarioError::Field {
                 path: format!("params.{section}.{path}"),
                 message: format!("wrong type: expected {expected}, found {found} (valid: {valid})"),
