@@ -17,6 +17,7 @@ use rt_core::contract::scenario::{tick_of, PositionFeedback, Scenario};
 use crate::faults::PlantFault;
 use crate::plant::{Inputs, Plant, PlantError};
 use crate::sensors::SensorSample;
+use crate::state::ContinuousState;
 
 /// A command as the plant applies it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +100,43 @@ pub const PLANT_COLUMNS: &[&str] = &[
     "plant_reset",
 ];
 
+/// The plant's integrated state turned non-finite: at `tick` (the first tick whose state, the result of the
+/// previous tick's integration, holds a NaN or an infinity), first in state order the variable `signal`
+/// (an index into [`ContinuousState::NAMES`]). From that tick the physics stops (the state is no longer
+/// integrated, faults no longer injected) and the plant is in the safe state to the end of the run; no reset
+/// clears it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Divergence {
+    pub tick: u64,
+    pub signal: usize,
+}
+
+impl Divergence {
+    /// The state variable's name (`p1_pa`, `omega_m_rad_s`, ...).
+    pub fn signal_name(&self) -> &'static str {
+        ContinuousState::NAMES
+            .get(self.signal)
+            .copied()
+            .unwrap_or("unknown")
+    }
+    /// The plant's `fault_code` in its status: 1 + the signal's index (0 = not diverged).
+    pub fn code(&self) -> u32 {
+        self.signal as u32 + 1
+    }
+    /// The name of the signal of status `fault_code` `code`, if it names one.
+    pub fn signal_of_code(code: u32) -> Option<&'static str> {
+        (code as usize)
+            .checked_sub(1)
+            .and_then(|i| ContinuousState::NAMES.get(i).copied())
+    }
+}
+
+/// The first non-finite variable of `x`, by index in state order. Cheap: 16 comparisons, no allocation.
+#[inline]
+pub fn first_non_finite(x: &ContinuousState) -> Option<usize> {
+    x.to_array().iter().position(|v| !v.is_finite())
+}
+
 /// Most trips one run records per layer (more are counted, not kept: nothing allocates in the loop).
 pub const MAX_TRIPS: usize = 64;
 
@@ -156,6 +194,8 @@ struct PlantInterlock {
     reset_now: bool,
     /// The reason code of a plant-layer trip recorded at this tick (0: none).
     trip_now: u32,
+    /// The plant's state diverged: safe to the end, whatever resets come.
+    diverged: Option<Divergence>,
     /// The supervisor's latch was applied at this tick.
     latch_now: bool,
     trips: [Option<Trip>; MAX_TRIPS],
@@ -192,6 +232,7 @@ impl PlantInterlock {
             received_any: false,
             reset_now: false,
             trip_now: 0,
+            diverged: None,
             latch_now: false,
             trips: [None; MAX_TRIPS],
             trip_count: 0,
@@ -209,6 +250,7 @@ impl PlantInterlock {
     fn safe(&self, k: u64) -> bool {
         self.latch.latched()
             || self.external
+            || self.diverged.is_some()
             || (self.twins && self.plant_dead_from.is_some_and(|d| k >= d))
     }
 }
@@ -367,6 +409,10 @@ impl PlantSide {
     pub fn is_safe(&self, k: u64) -> bool {
         self.interlock.safe(k)
     }
+    /// The plant's state diverged (non-finite), if it did: the tick and the first non-finite variable.
+    pub fn divergence(&self) -> Option<Divergence> {
+        self.interlock.diverged
+    }
     /// The supervisor's latch is applied here.
     pub fn external_latched(&self) -> bool {
         self.interlock.external
@@ -498,9 +544,38 @@ impl PlantSide {
     /// the safe state is commanded for this very interval (trip_tick = k). In the safe state the newest
     /// command is still tracked (lateness, `command_tick_applied`) but acts with the inverter off and the
     /// mode valve de-energised.
+    ///
+    /// Divergence: the state at t_k (the previous integration's result) is checked for a NaN or an infinity
+    /// once per tick, before anything acts on it. The first non-finite state latches the plant's own trip
+    /// (reason `plant-diverged`, fault tick = trip tick = k), commands the safe state for this interval and
+    /// stops the physics: from then on the state is held as it is (not integrated, no fault injected) and
+    /// the rows record it; no reset brings the plant out of the safe state. A run that never diverges takes
+    /// exactly the same numerical path as without the check.
     pub fn step(&mut self, k: u64, cmd: Option<&Command>, row: &mut [f64]) {
-        self.apply_faults(k);
+        let newly_diverged = if self.interlock.diverged.is_none() {
+            first_non_finite(&self.plant.state().x)
+        } else {
+            None
+        };
+        let physics = self.interlock.diverged.is_none() && newly_diverged.is_none();
+        if physics {
+            self.apply_faults(k);
+        }
         self.interlock_before(k);
+        if let Some(signal) = newly_diverged {
+            let il = &mut self.interlock;
+            il.diverged = Some(Divergence { tick: k, signal });
+            let t = Trip {
+                reason: InterlockReason::PlantDiverged,
+                layer: InterlockLayer::Plant,
+                detail: signal as u32,
+                fault_tick: k,
+                trip_tick: k,
+            };
+            // Already latched by another cause or not, the divergence is a trip of its own.
+            il.latch.trip(t);
+            il.record_trip(t);
+        }
         if let Some(c) = cmd {
             if self.applied.tick == u64::MAX || c.tick > self.applied.tick {
                 self.applied = *c;
@@ -546,7 +621,9 @@ impl PlantSide {
             motor_speed_override_rad_s: None,
         };
         self.record(k, t, &inputs, row);
-        self.plant.tick(&inputs);
+        if physics {
+            self.plant.tick(&inputs);
+        }
     }
 
     fn apply_faults(&mut self, k: u64) {

@@ -171,6 +171,8 @@ fn plant_tick(
         (t.reason.as_u32(), t.fault_tick, t.trip_tick)
     });
     s.safe_reason = reason;
+    // The plant's own fault code: the diverged signal (1 + its index in state order), 0 while finite.
+    s.fault_code = side.divergence().map_or(0, |d| d.code());
     s.fault_tick = fault;
     s.trip_tick = trip;
     ports.safe = side.is_safe(k);

@@ -363,15 +363,20 @@ pub enum Attribution {
     PlantFault,
     /// None of the above explains it (reported as such, never hidden).
     Unexplained,
+    /// The plant model's state had turned non-finite (its numerics diverged): the emulator failed, not the
+    /// EHA. The report also gives it to a trip of a diverged run that nothing else explains (a diverging
+    /// integration swings wildly before it turns non-finite, and monitors trip on that).
+    PlantDiverged,
 }
 
 impl Attribution {
-    pub const ALL: [Attribution; 5] = [
+    pub const ALL: [Attribution; 6] = [
         Attribution::HostStall,
         Attribution::CommandsLate,
         Attribution::ProcessFailure,
         Attribution::PlantFault,
         Attribution::Unexplained,
+        Attribution::PlantDiverged,
     ];
     pub fn as_str(self) -> &'static str {
         match self {
@@ -380,6 +385,7 @@ impl Attribution {
             Attribution::ProcessFailure => "process_failure",
             Attribution::PlantFault => "plant_fault",
             Attribution::Unexplained => "unexplained",
+            Attribution::PlantDiverged => "plant_diverged",
         }
     }
 }
@@ -397,20 +403,26 @@ pub struct TripContext {
     pub commands_late: bool,
     /// The trip came from a process event the supervisor saw (exit, hang, node death, overruns).
     pub process_event: bool,
+    /// The plant's state had turned non-finite at or before the trip (its `plant-diverged` trip, or any
+    /// layer's trip that followed it).
+    pub plant_diverged: bool,
 }
 
 /// The attribution decision table, in priority order:
 ///
-/// | injected process fault | injected plant fault | host stall | commands late | process event | -> |
-/// |---|---|---|---|---|---|
-/// | yes | any | any | any | any | process_failure |
-/// | no | yes | any | any | any | plant_fault |
-/// | no | no | yes | any | any | host_stall |
-/// | no | no | no | any | yes | process_failure |
-/// | no | no | no | yes | no | commands_late |
-/// | no | no | no | no | no | unexplained |
+/// | plant diverged | injected process fault | injected plant fault | host stall | commands late | process event | -> |
+/// |---|---|---|---|---|---|---|
+/// | yes | any | any | any | any | any | plant_diverged |
+/// | no | yes | any | any | any | any | process_failure |
+/// | no | no | yes | any | any | any | plant_fault |
+/// | no | no | no | yes | any | any | host_stall |
+/// | no | no | no | no | any | yes | process_failure |
+/// | no | no | no | no | yes | no | commands_late |
+/// | no | no | no | no | no | no | unexplained |
 pub fn attribute(c: &TripContext) -> Attribution {
-    if c.process_fault_injected {
+    if c.plant_diverged {
+        Attribution::PlantDiverged
+    } else if c.process_fault_injected {
         Attribution::ProcessFailure
     } else if c.plant_fault_injected {
         Attribution::PlantFault
@@ -558,16 +570,19 @@ mod tests {
 
     #[test]
     fn attribution_table_is_total_and_ordered() {
-        // Every combination of the five inputs has exactly the table's answer.
-        for bits in 0u8..32 {
+        // Every combination of the six inputs has exactly the table's answer.
+        for bits in 0u8..64 {
             let c = TripContext {
                 process_fault_injected: bits & 1 != 0,
                 plant_fault_injected: bits & 2 != 0,
                 host_stall: bits & 4 != 0,
                 commands_late: bits & 8 != 0,
                 process_event: bits & 16 != 0,
+                plant_diverged: bits & 32 != 0,
             };
-            let expected = if c.process_fault_injected {
+            let expected = if c.plant_diverged {
+                "plant_diverged"
+            } else if c.process_fault_injected {
                 "process_failure"
             } else if c.plant_fault_injected {
                 "plant_fault"

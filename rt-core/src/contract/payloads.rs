@@ -262,7 +262,8 @@ payload! {
         pub publish_ns: u64,
         /// [`ProcessState`] as u32; 0 (unknown) is never published.
         pub state: u32,
-        /// The process's latched fault code, 0 = none (controller: control-proc's `FaultCode`; plant: its own).
+        /// The process's latched fault code, 0 = none (controller: control-proc's `FaultCode`; plant: 1 + the
+        /// index of the first non-finite state variable once its state diverged, see plant-proc's `Divergence`).
         pub fault_code: u32,
         /// Deadline misses (overruns) in a row up to the newest tick (0 when the newest tick made its
         /// deadline): the supervisor's consecutive-miss limit reads it.
@@ -989,6 +990,8 @@ code_enum! {
         User = 9 => "user",
         /// A real-time process saw the supervisor's heartbeat stop (or got its death signal).
         SupervisorLost = 10 => "supervisor-lost",
+        /// The plant's integrated state turned non-finite (the numerics diverged): the physics stopped.
+        PlantDiverged = 11 => "plant-diverged",
     }
 }
 

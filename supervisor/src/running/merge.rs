@@ -58,6 +58,8 @@ pub struct InterlockSeen {
     pub control_resets: Vec<u64>,
     /// (tick, reason code) of every plant-layer trip (`plant_trip_now`).
     pub plant_trips: Vec<(u64, u32)>,
+    /// (tick, mask) wherever the plant's fault mask (`plant_fault_mask`) changed.
+    pub fault_mask: Vec<(u64, u64)>,
 }
 
 /// Column of `name` in a merged row.
@@ -74,6 +76,7 @@ struct InterlockCols {
     external: usize,
     plant_reset: usize,
     trip_now: usize,
+    fault_mask: usize,
     latch: usize,
     reset: usize,
 }
@@ -84,6 +87,7 @@ impl InterlockCols {
             external: col("plant_latch_applied"),
             plant_reset: col("plant_reset"),
             trip_now: col("plant_trip_now"),
+            fault_mask: col("plant_fault_mask"),
             latch: col("supervisor_latch_applied"),
             reset: col("reset_applied"),
         }
@@ -102,6 +106,10 @@ impl InterlockSeen {
         let code = at(c.trip_now);
         if code > 0.0 {
             self.plant_trips.push((k, code as u32));
+        }
+        let mask = at(c.fault_mask) as u64;
+        if self.fault_mask.last().map_or(0, |m| m.1) != mask {
+            self.fault_mask.push((k, mask));
         }
         if at(c.latch) == 1.0 {
             self.control_interlock.push(k);

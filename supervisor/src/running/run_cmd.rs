@@ -63,6 +63,7 @@ fn realtime_events(
     // None in lockstep (the supervisor layer is the twin's there).
     guard: Option<&Guard>,
     trip: Option<ControllerTrip>,
+    diverged_at: Option<u64>,
 ) -> Vec<crate::outputs::report::InterlockEvent> {
     let stall_near = |k: u64, w: u64| guard.is_some_and(|g| g.stall_near(k, w));
     // The wake-up lateness of both processes when the supervisor saw process `c`'s latch of `trip_tick`
@@ -84,6 +85,7 @@ fn realtime_events(
         plan,
         period_ns: timing.period_ns,
         late,
+        diverged_at,
     };
     let n = u64::from(l.scenario.interlock.watchdog_ticks);
     let window = 2 * n;
@@ -736,6 +738,19 @@ pub fn run_with(
     });
     // Late ticks: every tick the plant applied anything but u_{k-1}.
     let late: Vec<u64> = schedule.applied_exceptions.iter().map(|e| e.0).collect();
+    // The plant's divergence: its trip in the records (the tick), its status (the variable).
+    let divergence = merger
+        .seen
+        .plant_trips
+        .iter()
+        .find(|t| t.1 == rt_core::contract::payloads::InterlockReason::PlantDiverged.as_u32())
+        .map(|&(tick, _)| crate::outputs::report::DivergenceReport {
+            tick,
+            t_s: crate::studies::sim::tick_time_s(tick, timing.period_ns),
+            signal: plant_proc::side::Divergence::signal_of_code(final_plant.fault_code)
+                .unwrap_or("unknown")
+                .to_string(),
+        });
     let events = realtime_events(
         &l,
         &timing,
@@ -744,6 +759,7 @@ pub fn run_with(
         &late,
         realtime.then_some(&guard),
         trip,
+        divergence.as_ref().map(|d| d.tick),
     );
     let sim_run = SimRun {
         timing,
@@ -751,6 +767,9 @@ pub fn run_with(
         wall_s,
         late_commands: counts.late_commands,
         events,
+        fault_mask: merger.seen.fault_mask.clone(),
+        delivered: guard.delivered.clone(),
+        divergence,
     };
     let mut report = build_report(&l, &sim_run, mode.name())?;
     report.counters = Counters {
@@ -799,9 +818,7 @@ pub fn run_with(
     if let Some(h) = hung {
         report.failures.push(h);
     }
-    if !report.failures.is_empty() {
-        report.result = "fail";
-    }
+    report.result = crate::outputs::report::result_of(&report.failures, &report.checks);
     write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
     if !exit.ok && !interrupted {
         eprintln!(
@@ -812,11 +829,7 @@ pub fn run_with(
         );
     }
     if hooks.quiet {
-        return Ok(if report.result == "pass" {
-            crate::error::EXIT_OK
-        } else {
-            crate::error::EXIT_FAILED
-        });
+        return Ok(crate::studies::sim_cmd::exit_code(report.result));
     }
     finish(&dir, &report, args.json)
 }

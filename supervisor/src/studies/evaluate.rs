@@ -15,7 +15,7 @@ use crate::outputs::metrics::{
     chirp_response, step_metrics, tracking_error, Chirp, ChirpMetrics, ChirpWindows, Series,
     StepMetrics, StepSegment, Sweep, TrackingError, STEADY_WINDOW_S,
 };
-use crate::outputs::report::InterlockReport;
+use crate::outputs::report::{Bound, Check, DivergenceReport, InterlockReport, Measured};
 use crate::outputs::trace::TraceData;
 
 /// One entry of `setpoints` in the report.
@@ -39,7 +39,11 @@ pub struct SetpointReport {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
     pub setpoints: Vec<SetpointReport>,
-    /// Expectations not met, one line each; empty: pass.
+    /// Every criterion evaluated, in order (none when the plant diverged: nothing it measured means
+    /// anything).
+    pub checks: Vec<Check>,
+    /// Why the run failed, one line each: the plant's divergence, then every failed check; empty: no
+    /// failure.
     pub failures: Vec<String>,
 }
 
@@ -63,13 +67,52 @@ pub fn controlled_deg(d: &TraceData, s: &Scenario, p: &EhaParams) -> Result<Vec<
     })
 }
 
-/// Metrics of every set-point segment and the check of the expectations.
+/// The set points of a diverged run: each segment's time and target, every metric null.
+fn diverged_setpoints(s: &Scenario, t0: f64) -> Vec<SetpointReport> {
+    let null = |kind, t_s, target_deg| SetpointReport {
+        kind,
+        step: StepMetrics {
+            t_s,
+            target_deg,
+            final_deg: None,
+            steady_state_error_deg: None,
+            rise_time_s: None,
+            settling_time_s: None,
+            overshoot_pct: None,
+            surface_error_deg: None,
+        },
+        hold_error_max_deg: None,
+        surface_error_estimate_deg: None,
+        tracking: None,
+        chirp: None,
+    };
+    let mut out = vec![null("trim", t0, s.setpoint.initial_deg)];
+    out.extend(
+        s.setpoint
+            .segments
+            .iter()
+            .map(|seg| null(seg.kind(), seg.t_s(), seg.final_deg())),
+    );
+    out
+}
+
+/// Metrics of every set-point segment and the check of the expectations. A diverged run (`diverged`) has
+/// null metrics, no check, and fails with the divergence's line.
 pub fn evaluate(
     d: &TraceData,
     s: &Scenario,
     plant: &EhaParams,
     interlock: &InterlockReport,
+    diverged: Option<&DivergenceReport>,
 ) -> Result<Evaluation, CliError> {
+    if let Some(dv) = diverged {
+        let t0 = col(d, "t_s")?.first().copied().unwrap_or(0.0);
+        return Ok(Evaluation {
+            setpoints: diverged_setpoints(s, t0),
+            checks: Vec::new(),
+            failures: vec![dv.message()],
+        });
+    }
     let t = col(d, "t_s")?;
     let target = col(d, "setpoint_deg")?;
     let measured = controlled_deg(d, s, plant)?;
@@ -166,11 +209,62 @@ pub fn evaluate(
         });
     }
 
-    let failures = check(s, &setpoints, interlock, &series);
+    let checks = check(s, &setpoints, interlock, &series);
+    let failures = checks
+        .iter()
+        .filter(|c| !c.passed())
+        .map(Check::failure_line)
+        .collect();
     Ok(Evaluation {
         setpoints,
+        checks,
         failures,
     })
+}
+
+/// A check of `measured` <= `bound` (`abs`: of |measured|); a missing measurement fails with `missing`.
+fn bounded(
+    name: &'static str,
+    at: &str,
+    v: Option<f64>,
+    missing: &'static str,
+    unit: &'static str,
+    bound: f64,
+    abs: bool,
+) -> Check {
+    let (measured, pass) = match v {
+        Some(v) if v.is_finite() => (
+            Measured::Number(v),
+            if abs { v.abs() <= bound } else { v <= bound },
+        ),
+        Some(_) => (Measured::Missing("not finite"), false),
+        None => (Measured::Missing(missing), false),
+    };
+    Check {
+        name,
+        at: Some(at.to_string()),
+        measured,
+        unit: Some(unit),
+        bound: if abs {
+            Bound::AbsMax(bound)
+        } else {
+            Bound::Max(bound)
+        },
+        pass,
+        declared: true,
+    }
+}
+
+/// How a trip reads in a check: `tripped (plant-watchdog by the plant layer at tick 15)`.
+fn trip_text(il: &InterlockReport) -> String {
+    let tick = il
+        .trip_tick
+        .map_or(String::new(), |k| format!(" at tick {k}"));
+    format!(
+        "tripped ({} by the {} layer{tick})",
+        il.reason.as_deref().unwrap_or("unknown"),
+        il.layer.as_deref().unwrap_or("unknown"),
+    )
 }
 
 fn check(
@@ -178,7 +272,7 @@ fn check(
     setpoints: &[SetpointReport],
     il: &InterlockReport,
     series: &Series<'_>,
-) -> Vec<String> {
+) -> Vec<Check> {
     let e = &s.expect;
     let mut f = Vec::new();
     let tripped = il.tripped;
@@ -192,41 +286,64 @@ fn check(
             break;
         }
         if let Some(b) = e.steady_state_error_max_deg {
-            match sp.step.steady_state_error_deg {
-                Some(v) if v.abs() <= b => {}
-                v => f.push(format!(
-                    "{at}: steady-state error {v:?} deg, expected |e| <= {b}"
-                )),
-            }
+            f.push(bounded(
+                "steady_state_error",
+                &at,
+                sp.step.steady_state_error_deg,
+                "no sample",
+                "deg",
+                b,
+                true,
+            ));
         }
         if sp.kind == "step" {
             if let Some(b) = e.settling_time_max_s {
-                match sp.step.settling_time_s {
-                    Some(v) if v <= b => {}
-                    v => f.push(format!("{at}: settling time {v:?} s, expected <= {b}")),
-                }
+                f.push(bounded(
+                    "settling_time",
+                    &at,
+                    sp.step.settling_time_s,
+                    "never settled",
+                    "s",
+                    b,
+                    false,
+                ));
             }
             if let Some(b) = e.overshoot_max_pct {
-                match sp.step.overshoot_pct {
-                    Some(v) if v <= b => {}
-                    None => {}
-                    v => f.push(format!("{at}: overshoot {v:?} %, expected <= {b}")),
+                // No overshoot is defined for a step of zero size (or without samples): not evaluated.
+                if sp.step.overshoot_pct.is_some() {
+                    f.push(bounded(
+                        "overshoot",
+                        &at,
+                        sp.step.overshoot_pct,
+                        "no sample",
+                        "%",
+                        b,
+                        false,
+                    ));
                 }
             }
         }
         if let Some(b) = e.hold_error_max_deg {
-            match sp.hold_error_max_deg {
-                Some(v) if v <= b => {}
-                v => f.push(format!("{at}: hold error {v:?} deg, expected <= {b}")),
-            }
+            f.push(bounded(
+                "hold_error",
+                &at,
+                sp.hold_error_max_deg,
+                "no sample",
+                "deg",
+                b,
+                false,
+            ));
         }
         if let (Some(b), Some(t)) = (e.tracking_rms_max_deg, &sp.tracking) {
-            if t.rms_error_deg > b {
-                f.push(format!(
-                    "{at}: RMS tracking error {} deg, expected <= {b}",
-                    t.rms_error_deg
-                ));
-            }
+            f.push(bounded(
+                "tracking_rms",
+                &at,
+                Some(t.rms_error_deg),
+                "no sample",
+                "deg",
+                b,
+                false,
+            ));
         }
     }
     let first_fault_t = s
@@ -234,50 +351,84 @@ fn check(
         .iter()
         .map(|x| x.t_s)
         .fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.min(t))));
+    let measured_trip = || {
+        Measured::Text(if tripped {
+            trip_text(il)
+        } else {
+            "did not trip".into()
+        })
+    };
     match e.interlock {
-        InterlockExpectation::None if tripped => f.push(format!(
-            "interlock tripped ({} by the {} layer at tick {:?}) but the scenario expects no trip",
-            il.reason.clone().unwrap_or_default(),
-            il.layer.clone().unwrap_or_default(),
-            il.trip_tick
-        )),
-        InterlockExpectation::Trip if !tripped => {
-            f.push("the scenario expects an interlock trip; none happened".to_string())
-        }
+        InterlockExpectation::None => f.push(Check {
+            name: "interlock",
+            at: None,
+            measured: measured_trip(),
+            unit: None,
+            bound: Bound::Is("no trip".into()),
+            pass: !tripped,
+            // The default rule: a trip fails the run unless the scenario expects one.
+            declared: false,
+        }),
         InterlockExpectation::Trip => {
-            // Defence in depth: every layer detects on its own, so the declared layer must have detected
-            // (within the bound), whichever layer was first (in real time the supervisor, which delivered a
-            // kill itself, may see the exit before the plant's watchdog counts N ticks).
-            let of_layer: Vec<_> = il
-                .events
-                .iter()
-                .filter(|ev| e.trip_layer.as_ref().is_none_or(|w| *w == ev.layer))
-                .collect();
-            if of_layer.is_empty() {
-                f.push(format!(
-                    "the {} layer did not detect the fault (detected by: {})",
-                    e.trip_layer.clone().unwrap_or_default(),
-                    il.events
+            f.push(Check {
+                name: "interlock",
+                at: None,
+                measured: measured_trip(),
+                unit: None,
+                bound: Bound::Is("trip".into()),
+                pass: tripped,
+                declared: true,
+            });
+            if tripped {
+                // Defence in depth: every layer detects on its own, so the declared layer must have
+                // detected (within the bound), whichever layer was first (in real time the supervisor,
+                // which delivered a kill itself, may see the exit before the plant's watchdog counts N
+                // ticks).
+                let of_layer: Vec<_> = il
+                    .events
+                    .iter()
+                    .filter(|ev| e.trip_layer.as_ref().is_none_or(|w| *w == ev.layer))
+                    .collect();
+                if let Some(layer) = &e.trip_layer {
+                    let detected_by: Vec<String> = il
+                        .events
                         .iter()
                         .map(|ev| format!("{} {}", ev.layer, ev.reason))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ));
-            } else if let Some(b) = e.trip_within_ticks {
-                let lat = of_layer
-                    .iter()
-                    .filter_map(|ev| ev.detection_latency_ticks)
-                    .min();
-                match lat {
-                    Some(v) if v <= b => {}
-                    v => f.push(format!(
-                        "detection latency of the {} layer {v:?} ticks, expected <= {b}",
-                        e.trip_layer.clone().unwrap_or_else(|| "first".into())
-                    )),
+                        .collect();
+                    f.push(Check {
+                        name: "trip_layer",
+                        at: None,
+                        measured: Measured::Text(format!(
+                            "detected by: {}",
+                            detected_by.join(", ")
+                        )),
+                        unit: None,
+                        bound: Bound::Is(format!("detected by the {layer} layer")),
+                        pass: !of_layer.is_empty(),
+                        declared: true,
+                    });
+                }
+                if let (Some(b), false) = (e.trip_within_ticks, of_layer.is_empty()) {
+                    let lat = of_layer
+                        .iter()
+                        .filter_map(|ev| ev.detection_latency_ticks)
+                        .min();
+                    f.push(Check {
+                        name: "detection_latency",
+                        at: Some(format!(
+                            "the {} layer",
+                            e.trip_layer.as_deref().unwrap_or("first")
+                        )),
+                        measured: lat.map_or(Measured::Missing("no fault tick"), Measured::Count),
+                        unit: Some("ticks"),
+                        bound: Bound::MaxCount(b),
+                        pass: lat.is_some_and(|v| v <= b),
+                        declared: true,
+                    });
                 }
             }
         }
-        _ => {}
+        InterlockExpectation::Any => {}
     }
     if let (Some(b), Some(t0)) = (e.tolerated_error_max_deg, first_fault_t) {
         let worst = series
@@ -286,12 +437,19 @@ fn check(
             .zip(series.target.iter().zip(series.measured))
             .filter(|(t, _)| **t >= t0)
             .map(|(_, (a, b))| (b - a).abs())
-            .fold(0.0f64, f64::max);
-        if worst > b {
-            f.push(format!(
-                "max error after the fault {worst} deg, expected <= {b}"
-            ));
-        }
+            .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))));
+        f.push(Check {
+            at: Some(format!("from the first fault at {t0} s")),
+            ..bounded(
+                "error_after_fault",
+                "",
+                worst,
+                "no sample after the fault",
+                "deg",
+                b,
+                false,
+            )
+        });
     }
     f
 }

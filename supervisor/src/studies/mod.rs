@@ -3,6 +3,7 @@
 pub mod campaign;
 pub mod evaluate;
 pub mod fault_scenarios;
+pub mod injected;
 pub mod replay;
 pub mod scenarios;
 pub mod sim;

@@ -16,10 +16,11 @@ use rt_core::units::parse_duration_ns;
 use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
-use crate::outputs::report::InterlockEvent;
+use crate::outputs::report::{DivergenceReport, InterlockEvent};
 use crate::outputs::trace::{
     Column, TraceFiles, TraceOptions, TraceOutcome, TraceSchema, TraceWriter,
 };
+use crate::running::guard::Delivered;
 use rt_core::contract::interlock::Trip;
 use rt_core::contract::payloads::InterlockLayer;
 use rt_core::contract::scenario::Scenario;
@@ -217,6 +218,12 @@ pub struct SimRun {
     pub late_commands: u64,
     /// Every layer's trips, for the report.
     pub events: Vec<InterlockEvent>,
+    /// The plant's fault mask where it changed, `(tick, mask)`, from every tick's record.
+    pub fault_mask: Vec<(u64, u64)>,
+    /// Real time: the process faults the supervisor delivered (empty in logical runs).
+    pub delivered: Vec<Delivered>,
+    /// The plant's state diverged (non-finite) at this tick, in this variable.
+    pub divergence: Option<DivergenceReport>,
 }
 
 impl InProcess {
@@ -228,6 +235,7 @@ impl InProcess {
             plan: &self.plan,
             period_ns,
             late,
+            diverged_at: self.plant.divergence().map(|d| d.tick),
         };
         let mut out = Vec::new();
         let (plant_trips, _) = self.plant.trips();
@@ -283,12 +291,23 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
             .iter()
             .position(|c| *c == "late_command")
             .unwrap_or(0);
+    let mask_col = PLANT_OFFSET
+        + PLANT_COLUMNS
+            .iter()
+            .position(|c| *c == "plant_fault_mask")
+            .unwrap_or(0);
     let mut late: Vec<u64> = Vec::new();
+    let mut fault_mask: Vec<(u64, u64)> = Vec::new();
+    let mut mask = 0.0;
     let t0 = Instant::now();
     for k in 0..timing.ticks {
         sim.step(timing.period_ns, &mut row);
         if row[late_col] == 1.0 {
             late.push(k);
+        }
+        if row[mask_col] != mask {
+            mask = row[mask_col];
+            fault_mask.push((k, mask as u64));
         }
         writer.push(&row)?;
         if k % 10_000 == 0 {
@@ -299,11 +318,19 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
     let wall_s = t0.elapsed().as_secs_f64();
     bar.done();
     let events = sim.events(&l.scenario, timing.period_ns, &late);
+    let divergence = sim.plant.divergence().map(|d| DivergenceReport {
+        tick: d.tick,
+        t_s: tick_time_s(d.tick, timing.period_ns),
+        signal: d.signal_name().to_string(),
+    });
     Ok(SimRun {
         timing,
         trace,
         wall_s,
         late_commands: sim.plant.late_commands(),
         events,
+        fault_mask,
+        delivered: Vec::new(),
+        divergence,
     })
 }

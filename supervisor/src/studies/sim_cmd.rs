@@ -4,11 +4,16 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::evaluate::{evaluate, SetpointReport};
+use super::evaluate::{controlled_deg, evaluate, SetpointReport};
+use super::injected::{fault_reports, FaultInputs};
 use super::scenarios::{load, Loaded};
 use super::sim::{run_in_process, RunTiming, SimOptions, SimRun};
 use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
-use crate::outputs::report::{Counters, InterlockReport, SCHEMA_VERSION};
+use crate::outputs::fixed;
+use crate::outputs::report::{
+    result_of, Check, Counters, DivergenceReport, FaultReport, InterlockReport, RESULT_FAIL,
+    RESULT_PASS, RESULT_RAN, SCHEMA_VERSION,
+};
 use crate::outputs::run_dir::create_run_dir;
 
 /// Arguments of `eha sim`.
@@ -37,8 +42,17 @@ pub struct RunReport {
     pub scenario: String,
     pub scenario_source: String,
     pub mode: &'static str,
+    /// `pass` (every check against a declared bound passed), `fail` (see `failures`) or `ran` (nothing
+    /// failed, no bound was declared).
     pub result: &'static str,
+    /// Why the run failed, one line each (the plant's divergence, failed checks, the run's own failures).
     pub failures: Vec<String>,
+    /// The plant's state turned non-finite: the tick and the first non-finite variable (null: it did not).
+    pub divergence: Option<DivergenceReport>,
+    /// Every criterion evaluated: name, where, measured value, bound, pass or fail.
+    pub checks: Vec<Check>,
+    /// Every injected fault as scheduled, and the tick it took effect.
+    pub faults: Vec<FaultReport>,
     pub duration_s: f64,
     pub ticks: u64,
     pub wall_s: f64,
@@ -86,19 +100,36 @@ pub fn interlock_of(run: &SimRun) -> InterlockReport {
 /// The report of an in-process or lockstep run.
 pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunReport, CliError> {
     let interlock = interlock_of(run);
-    let eval = evaluate(&run.trace.data, &l.scenario, &l.plant, &interlock)?;
+    let d = &run.trace.data;
+    let eval = evaluate(
+        d,
+        &l.scenario,
+        &l.plant,
+        &interlock,
+        run.divergence.as_ref(),
+    )?;
+    let measured = controlled_deg(d, &l.scenario, &l.plant)?;
+    let column = |n: &str| d.column(n).unwrap_or(&[]);
+    let faults = fault_reports(&FaultInputs {
+        scenario: &l.scenario,
+        period_ns: run.timing.period_ns,
+        fault_mask: &run.fault_mask,
+        delivered: &run.delivered,
+        realtime: mode == "realtime",
+        diverged_at: run.divergence.as_ref().map(|d| d.tick),
+        series: (column("t_s"), column("setpoint_deg"), &measured),
+    });
     let sim_s = run.timing.ticks as f64 * run.timing.period_ns as f64 * 1e-9;
     Ok(RunReport {
         schema_version: SCHEMA_VERSION,
         scenario: l.scenario.name.clone(),
         scenario_source: l.source.clone(),
         mode,
-        result: if eval.failures.is_empty() {
-            "pass"
-        } else {
-            "fail"
-        },
+        result: result_of(&eval.failures, &eval.checks),
         failures: eval.failures,
+        divergence: run.divergence.clone(),
+        checks: eval.checks,
+        faults,
         duration_s: sim_s,
         ticks: run.timing.ticks,
         wall_s: run.wall_s,
@@ -168,15 +199,73 @@ pub fn finish(dir: &Path, report: &RunReport, json: bool) -> CliResult {
     } else {
         print_summary(dir, report);
     }
-    Ok(if report.result == "pass" {
-        EXIT_OK
-    } else {
+    Ok(exit_code(report.result))
+}
+
+/// The exit code of a run's result: 1 for `fail`, 0 for `pass` and `ran`.
+pub fn exit_code(result: &str) -> i32 {
+    if result == RESULT_FAIL {
         EXIT_FAILED
-    })
+    } else {
+        EXIT_OK
+    }
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {
-    v.map_or("-".to_string(), |x| format!("{x:.prec$}"))
+    v.map_or("-".to_string(), |x| fixed(x, prec))
+}
+
+fn opt_tick(v: Option<u64>) -> String {
+    v.map_or("-".to_string(), |k| k.to_string())
+}
+
+/// The checks as a table: name, where, measured, bound, result.
+fn print_checks(checks: &[Check]) {
+    let rows: Vec<[String; 5]> = checks
+        .iter()
+        .map(|c| {
+            let unit = match (&c.measured, c.unit) {
+                (
+                    crate::outputs::report::Measured::Number(_)
+                    | crate::outputs::report::Measured::Count(_),
+                    Some(u),
+                ) => format!(" {u}"),
+                _ => String::new(),
+            };
+            [
+                c.name.to_string(),
+                c.at.clone().unwrap_or_else(|| "run".into()),
+                format!("{}{unit}", c.measured.text()),
+                c.condition(),
+                c.result().to_uppercase(),
+            ]
+        })
+        .collect();
+    let head = ["check", "where", "measured", "bound", "result"];
+    let mut w = head.map(str::len);
+    for r in &rows {
+        for (i, c) in r.iter().enumerate() {
+            w[i] = w[i].max(c.chars().count());
+        }
+    }
+    let line = |r: &[&str; 5]| {
+        println!(
+            "    {:<w0$}  {:<w1$}  {:<w2$}  {:<w3$}  {}",
+            r[0],
+            r[1],
+            r[2],
+            r[3],
+            r[4],
+            w0 = w[0],
+            w1 = w[1],
+            w2 = w[2],
+            w3 = w[3]
+        )
+    };
+    line(&head);
+    for r in &rows {
+        line(&[&r[0], &r[1], &r[2], &r[3], &r[4]]);
+    }
 }
 
 fn print_summary(dir: &Path, r: &RunReport) {
@@ -203,17 +292,44 @@ fn print_summary(dir: &Path, r: &RunReport) {
             opt(m.surface_error_deg, 3),
         );
     }
+    if let Some(dv) = &r.divergence {
+        println!(
+            "  PLANT DIVERGED at tick {} ({} s): {} turned non-finite; physics stopped, safe state commanded, every metric null",
+            dv.tick, dv.t_s, dv.signal
+        );
+    }
     let il = &r.interlock;
     if il.tripped {
         println!(
-            "  interlock: TRIPPED ({} by the {} layer, fault tick {:?}, trip tick {:?})",
-            il.reason.clone().unwrap_or_default(),
-            il.layer.clone().unwrap_or_default(),
-            il.fault_tick,
-            il.trip_tick
+            "  interlock: TRIPPED ({} by the {} layer, fault tick {}, trip tick {})",
+            il.reason.as_deref().unwrap_or("unknown"),
+            il.layer.as_deref().unwrap_or("unknown"),
+            opt_tick(il.fault_tick),
+            opt_tick(il.trip_tick)
         );
     } else {
         println!("  interlock: not tripped");
+    }
+    if r.faults.is_empty() {
+        println!("  faults: none injected");
+    } else {
+        println!(
+            "  faults: {}",
+            crate::outputs::count(r.faults.len(), "injected fault")
+        );
+        for f in &r.faults {
+            let took = match f.effective_tick {
+                Some(k) => format!("took effect at tick {k}"),
+                None => "never took effect".to_string(),
+            };
+            let after = f.max_error_after_deg.map_or(String::new(), |e| {
+                format!(", max error after {} deg", fixed(e, 3))
+            });
+            println!(
+                "    {} ({}) at {} s (tick {}), magnitude {}: {took}{after}",
+                f.kind, f.class, f.t_s, f.scheduled_tick, f.magnitude
+            );
+        }
     }
     let c = &r.counters;
     println!(
@@ -221,12 +337,29 @@ fn print_summary(dir: &Path, r: &RunReport) {
         c.late_commands, c.controller_skips, c.stalls, c.stall_ns_total, c.overruns, c.dropped_records
     );
     println!("  trace sha256 {}", r.trace_sha256);
-    if r.failures.is_empty() {
-        println!("  result: pass (every expectation met)");
+    if r.checks.is_empty() {
+        if r.divergence.is_some() {
+            println!("  checks: none evaluated (the plant diverged)");
+        } else {
+            println!("  checks: none evaluated");
+        }
     } else {
-        println!("  result: FAIL");
-        for f in &r.failures {
-            println!("    - {f}");
+        println!("  checks:");
+        print_checks(&r.checks);
+    }
+    match r.result {
+        RESULT_PASS => println!(
+            "  result: pass ({} evaluated, every one met)",
+            crate::outputs::count(r.checks.len(), "check")
+        ),
+        RESULT_RAN => println!(
+            "  result: ran (no bound declared: nothing was checked beyond the default rule that a trip fails the run)"
+        ),
+        _ => {
+            println!("  result: FAIL");
+            for f in &r.failures {
+                println!("    - {f}");
+            }
         }
     }
     println!("  files: {}", dir.display());

@@ -37,6 +37,7 @@ fn paper_case_meets_its_tolerances() {
         &l.scenario,
         &l.plant,
         &InterlockReport::default(),
+        None,
     )
     .unwrap();
     assert!(e.failures.is_empty(), "{:?}", e.failures);
@@ -77,6 +78,7 @@ fn sea_level_800_kmh_holds_within_005_deg() {
         &l.scenario,
         &l.plant,
         &InterlockReport::default(),
+        None,
     )
     .unwrap();
     let hold = e.setpoints.iter().find(|s| s.kind == "step").unwrap();
@@ -106,7 +108,7 @@ fn large_step_is_rate_limited_near_50_deg_s_without_wind_up() {
     let dt = t[1] - t[0];
     let long = rate.iter().filter(|r| **r > 0.9 * peak).count() as f64 * dt;
     assert!(long > 0.1, "rate-limited for {long} s");
-    let e = evaluate(d, &l.scenario, &l.plant, &InterlockReport::default()).unwrap();
+    let e = evaluate(d, &l.scenario, &l.plant, &InterlockReport::default(), None).unwrap();
     let step = e.setpoints.iter().find(|s| s.kind == "step").unwrap();
     assert!(
         step.step.overshoot_pct.unwrap() < 5.0,
@@ -179,4 +181,179 @@ fn trace_hash_is_deterministic_and_sensitive() {
         .trace
         .trace_sha256;
     assert_ne!(ha, hc, "a changed parameter changes the hash");
+}
+
+/// A short scenario with `extra` appended (parameter overrides, an `[expect]` table, faults).
+fn short(extra: &str) -> Loaded {
+    let text = format!(
+        "name = \"short\"\nduration_s = 0.05\n\n[setpoint]\ninitial_deg = 4.0\nsegments = [{{ kind = \"step\", t_s = 0.01, target_deg = 5.0 }}]\n\n{extra}"
+    );
+    from_bytes(text.as_bytes(), "short.toml").unwrap()
+}
+
+#[test]
+fn a_diverging_plant_stops_goes_safe_and_fails_with_the_signal() {
+    let mut l = short("[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n");
+    let r = run_in_process(&mut l, &opts(1)).unwrap();
+    let dv = r.divergence.clone().expect("the plant diverged");
+    assert!(dv.tick < 100, "non-finite within a few ticks: {dv:?}");
+    assert!(
+        plant_proc::ContinuousState::NAMES.contains(&dv.signal.as_str()),
+        "{dv:?}"
+    );
+    // The plant layer latched its own trip, reason plant-diverged, at the divergence tick, first.
+    let first = r.events.iter().find(|e| e.layer == "plant").unwrap();
+    assert_eq!(first.reason, "plant-diverged");
+    assert_eq!(first.trip_tick, dv.tick);
+    assert_eq!(first.fault_tick, Some(dv.tick));
+    assert_eq!(first.attribution, "plant_diverged");
+    // Every later trip is the divergence's too.
+    assert!(
+        r.events.iter().all(|e| e.attribution == "plant_diverged"),
+        "{:?}",
+        r.events
+    );
+    // Safe from the divergence to the end, and the physics stopped: the state no longer moves.
+    let d = &r.trace.data;
+    let safe = d.column("safe_state").unwrap();
+    let k = dv.tick as usize;
+    assert!(safe[k..].iter().all(|&v| v == 1.0));
+    assert!(safe[..k].iter().all(|&v| v == 0.0));
+    let drive = d.column("drive_enabled").unwrap();
+    assert!(drive[k..].iter().all(|&v| v == 0.0));
+    let x = d.column("x_rod_m").unwrap();
+    assert!(x[k..]
+        .windows(2)
+        .all(|w| w[0].to_bits() == w[1].to_bits() || (w[0].is_nan() && w[1].is_nan())));
+    let trips = d.column("plant_trip_now").unwrap();
+    let code = f64::from(rt_core::contract::payloads::InterlockReason::PlantDiverged.as_u32());
+    assert_eq!(trips[k], code);
+    // The report: fail, the reason, every metric null, no check.
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.result, "fail");
+    assert_eq!(
+        rep.failures,
+        vec![format!(
+            "plant diverged at tick {} ({})",
+            dv.tick, dv.signal
+        )]
+    );
+    assert!(rep.checks.is_empty());
+    let v = serde_json::to_value(&rep.setpoints).unwrap();
+    for sp in v.as_array().unwrap() {
+        for key in [
+            "final_deg",
+            "steady_state_error_deg",
+            "rise_time_s",
+            "settling_time_s",
+            "overshoot_pct",
+            "surface_error_deg",
+            "hold_error_max_deg",
+            "surface_error_estimate_deg",
+            "tracking",
+        ] {
+            assert!(sp[key].is_null(), "{key} of a diverged run: {sp}");
+        }
+    }
+}
+
+#[test]
+fn a_finite_run_takes_the_same_path_with_the_check() {
+    // The check reads the state only: a run that never diverges is the golden one (tests/golden holds the
+    // hashes of the built-in scenarios; here: the plant side reports nothing).
+    let mut l = short("");
+    let r = run_in_process(&mut l, &opts(1)).unwrap();
+    assert!(r.divergence.is_none());
+    assert!(r.events.is_empty(), "{:?}", r.events);
+}
+
+#[test]
+fn without_a_declared_bound_the_result_is_ran_and_the_checks_say_what_was_checked() {
+    // Nothing declared: only the default no-trip rule is evaluated; the result is `ran`, not `pass`.
+    let mut l = short("");
+    let r = run_in_process(&mut l, &opts(10)).unwrap();
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.result, "ran");
+    assert!(rep.failures.is_empty());
+    assert_eq!(rep.checks.len(), 1);
+    let c = &rep.checks[0];
+    assert_eq!((c.name, c.declared, c.pass), ("interlock", false, true));
+    assert_eq!(super::sim_cmd::exit_code(rep.result), 0);
+
+    // A bound that passes and one that fails: each is a row with its measured value and bound.
+    let mut l = short("[expect]\nsteady_state_error_max_deg = 10.0\nsettling_time_max_s = 1e-6\n");
+    let r = run_in_process(&mut l, &opts(10)).unwrap();
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.result, "fail");
+    let v = serde_json::to_value(&rep.checks).unwrap();
+    let rows = v.as_array().unwrap();
+    let sse: Vec<_> = rows
+        .iter()
+        .filter(|c| c["name"] == "steady_state_error")
+        .collect();
+    assert_eq!(sse.len(), 2, "trim and step: {v}");
+    for c in &sse {
+        assert_eq!(c["result"], "pass");
+        assert_eq!(c["bound"], 10.0);
+        assert!(c["measured"].as_f64().unwrap().abs() <= 10.0);
+        assert_eq!(c["unit"], "deg");
+    }
+    let settle = rows
+        .iter()
+        .find(|c| c["name"] == "settling_time")
+        .expect("the step's settling time");
+    assert_eq!(settle["result"], "fail");
+    assert_eq!(settle["condition"], "<= 0.000001 s");
+    assert!(settle["at"]
+        .as_str()
+        .unwrap()
+        .starts_with("set point 1 (step to 5 deg"));
+    assert_eq!(rep.failures.len(), 1, "{:?}", rep.failures);
+    let f = &rep.failures[0];
+    assert!(
+        f.starts_with("set point 1 (step to 5 deg at 0.01 s): settling time "),
+        "{f}"
+    );
+    assert!(!f.contains("Some(") && !f.contains("None"), "no Debug: {f}");
+
+    // Every declared bound met: pass.
+    let mut l = short("[expect]\nsteady_state_error_max_deg = 10.0\n");
+    let r = run_in_process(&mut l, &opts(10)).unwrap();
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.result, "pass", "{:?}", rep.failures);
+}
+
+#[test]
+fn the_report_lists_each_injected_fault_with_the_tick_it_took_effect() {
+    let mut l = short(
+        "[[faults]]\nt_s = 0.02\nkind = \"pump_leakage_growth\"\nmagnitude = 5.0\n\n[[faults]]\nt_s = 0.03\nkind = \"sample_loss\"\nmagnitude = 1.0\n\n[expect]\ninterlock = \"any\"\n",
+    );
+    let r = run_in_process(&mut l, &opts(10)).unwrap();
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.faults.len(), 2);
+    let leak = &rep.faults[0];
+    assert_eq!(
+        (leak.kind.as_str(), leak.class, leak.scheduled_tick),
+        ("pump_leakage_growth", "plant", 200)
+    );
+    assert_eq!(leak.effective_tick, Some(200));
+    assert!(leak.max_error_after_deg.is_some_and(|e| e.is_finite()));
+    let loss = &rep.faults[1];
+    assert_eq!((loss.class, loss.effective_tick), ("process", Some(300)));
+    // The trace agrees: the mask shows the plant fault from tick 200 on, not before.
+    let mask = r.trace.data.column("plant_fault_mask").unwrap();
+    let stride = r.trace.data.stride_rows() as usize;
+    let k = |row: usize| row * stride;
+    assert!((0..mask.len()).all(|i| (mask[i] != 0.0) == (k(i) >= 200)));
+    // Nothing declared but `interlock = "any"`: nothing checked, the result says so.
+    assert_eq!(rep.result, "ran");
+    assert!(rep.checks.is_empty());
+    // A fault scheduled after the plant diverged never took effect.
+    let mut l = short(
+        "[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n\n[[faults]]\nt_s = 0.02\nkind = \"pump_leakage_growth\"\nmagnitude = 5.0\n",
+    );
+    let r = run_in_process(&mut l, &opts(10)).unwrap();
+    let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
+    assert_eq!(rep.faults[0].effective_tick, None);
+    assert_eq!(rep.faults[0].max_error_after_deg, None);
 }

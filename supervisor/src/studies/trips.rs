@@ -17,6 +17,9 @@ pub struct TripInputs<'a> {
     pub period_ns: u64,
     /// The ticks at which the plant held an older command (late), increasing.
     pub late: &'a [u64],
+    /// The tick at which the plant's state diverged, if it did: that trip and every later one are the
+    /// divergence's.
+    pub diverged_at: Option<u64>,
 }
 
 impl TripInputs<'_> {
@@ -33,6 +36,16 @@ impl TripInputs<'_> {
                 (t <= tick && (process || plant)).then_some((t, process))
             })
             .max_by_key(|&(t, _)| t)
+    }
+
+    /// What nothing else explains: in a run whose plant diverged, the divergence (a diverging integration
+    /// swings wildly before it turns non-finite, and monitors trip on that), else `unexplained`.
+    fn unexplained(&self) -> Attribution {
+        if self.diverged_at.is_some() {
+            Attribution::PlantDiverged
+        } else {
+            Attribution::Unexplained
+        }
     }
 
     /// Late commands among the `window` ticks up to `tick`.
@@ -61,8 +74,12 @@ impl TripInputs<'_> {
             commands_late: trip.reason == InterlockReason::PlantWatchdog
                 || self.late_within(trip.trip_tick, 10),
             process_event,
+            plant_diverged: self.diverged_at.is_some_and(|d| d <= trip.trip_tick),
         };
-        let attribution: Attribution = attribute(&ctx);
+        let attribution = match attribute(&ctx) {
+            Attribution::Unexplained => self.unexplained(),
+            a => a,
+        };
         InterlockEvent {
             reason,
             layer: trip.layer.as_str().to_string(),
@@ -102,8 +119,11 @@ impl TripInputs<'_> {
             trip_tick,
         };
         let mut e = self.event(&trip, code_name.to_string(), Some("control"), false);
-        if self.injected_before(trip_tick).is_none() && !self.late_within(trip_tick, 10) {
-            e.attribution = Attribution::Unexplained.as_str().into();
+        if self.injected_before(trip_tick).is_none()
+            && !self.late_within(trip_tick, 10)
+            && !self.diverged_at.is_some_and(|d| d <= trip_tick)
+        {
+            e.attribution = self.unexplained().as_str().into();
         }
         e
     }

@@ -349,7 +349,8 @@ fn row_of(
 
 /// The outcome of a finished run (README: outcomes).
 fn classify(r: &Row, e: &Entry, period_ns: u64, tolerated: f64) -> &'static str {
-    if r.result != "pass" && r.result != "fail" {
+    // `ran`: completed, nothing failed, no bound declared (report.json `result`).
+    if r.result != "pass" && r.result != "fail" && r.result != "ran" {
         return "error";
     }
     let tripped = r.trip_tick.is_some();
@@ -369,7 +370,7 @@ fn classify(r: &Row, e: &Entry, period_ns: u64, tolerated: f64) -> &'static str 
             }
         }
         None if tripped => "false_trip",
-        None if r.result == "pass" => "nominal",
+        None if r.result == "pass" || r.result == "ran" => "nominal",
         None => "failed",
     }
 }
