@@ -135,12 +135,12 @@ pub fn check(args: &CheckArgs) -> CliResult {
         print!("{}", l.scenario.to_toml());
     } else {
         println!(
-            "{}: ok: scenario '{}', {} s, {} set-point segments, {} faults",
+            "{}: ok: scenario '{}', {} s, {}, {}",
             l.source,
             l.scenario.name,
             l.scenario.duration_s,
-            l.scenario.setpoint.segments.len(),
-            l.scenario.faults.len()
+            crate::outputs::count(l.scenario.setpoint.segments.len(), "set-point segment"),
+            crate::outputs::count(l.scenario.faults.len(), "fault")
         );
     }
     Ok(EXIT_OK)

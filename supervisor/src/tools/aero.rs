@@ -150,27 +150,30 @@ fn to_json(r: &AeroReport) -> serde_json::Value {
     })
 }
 
+use crate::outputs::fixed;
+
 fn to_text(args: &AeroArgs, r: &AeroReport) -> String {
     let l = &r.load;
     let mut s = format!(
         "flight condition: altitude {} m, airspeed {} km/h, deflection {} deg\n",
         args.altitude_m, args.speed_kmh, args.deflection_deg
     );
+    // No `-0.000`: a value that rounds to zero prints unsigned.
     s += &format!(
-        "air density rho        {:.6} kg/m3   (eq. 17)\n",
-        r.rho_kg_m3
+        "air density rho        {} kg/m3   (eq. 17)\n",
+        fixed(r.rho_kg_m3, 6)
     );
-    s += &format!("dynamic pressure q     {:.3} Pa\n", l.q_pa);
-    s += &format!("aspect ratio lambda    {:.6}\n", l.lambda);
-    s += &format!("Cz                     {:.6}\n", l.cz);
-    s += &format!("Cx                     {:.6}\n", l.cx);
+    s += &format!("dynamic pressure q     {} Pa\n", fixed(l.q_pa, 3));
+    s += &format!("aspect ratio lambda    {}\n", fixed(l.lambda, 6));
+    s += &format!("Cz                     {}\n", fixed(l.cz, 6));
+    s += &format!("Cx                     {}\n", fixed(l.cx, 6));
     s += &format!(
-        "resultant force F      {:.3} N   (eq. 18, magnitude)\n",
-        l.force_n
+        "resultant force F      {} N   (eq. 18, magnitude)\n",
+        fixed(l.force_n, 3)
     );
     s += &format!(
-        "hinge torque C         {:.3} N m   (eq. 19; positive in the direction of positive deflection)\n",
-        l.hinge_torque_nm
+        "hinge torque C         {} N m   (eq. 19; positive in the direction of positive deflection)\n",
+        fixed(l.hinge_torque_nm, 3)
     );
     if r.extrapolated {
         s += "extrapolated: yes (an input is outside the accepted range; the law of eq. 17 and the lifting-line \
@@ -229,6 +232,21 @@ mod tests {
         assert!((j["rho_kg_m3"].as_f64().unwrap() - 0.735).abs() < 1e-12);
         assert!((j["hinge_torque_nm"].as_f64().unwrap() + 6370.0).abs() < 5.0);
         assert_eq!(j["extrapolated"], false);
+    }
+
+    #[test]
+    fn a_zero_torque_prints_without_a_sign() {
+        let p = EhaParams::nominal();
+        let a = args(5000.0, 500.0, 0.0, false);
+        let r = evaluate(&a, &p).unwrap();
+        assert!(
+            r.load.hinge_torque_nm.abs() < 5e-4,
+            "{}",
+            r.load.hinge_torque_nm
+        );
+        let text = to_text(&a, &r);
+        assert!(text.contains("hinge torque C         0.000 N m"), "{text}");
+        assert!(!text.contains("-0.000"), "{text}");
     }
 
     #[test]
