@@ -50,7 +50,8 @@ fn scenario(dir: &Path, name: &str, extra: &str) -> String {
 }
 
 /// The user's case: `hydraulic.bulk_modulus_pa = 1e11` as a plant override.
-const STIFF: &str = "[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n\n[expect]\nsettling_time_max_s = 0.2\n";
+const STIFF: &str =
+    "[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n\n[expect]\nsettling_time_max_s = 0.2\n";
 
 /// No measured value of a diverged run is a number (0.0 least of all).
 fn assert_metrics_null(rep: &Value) {
@@ -88,7 +89,11 @@ fn a_diverging_plant_fails_with_its_reason_in_process_and_in_lockstep() {
     assert!(sim.stdout.contains("PLANT DIVERGED"), "{}", sim.stdout);
     assert!(!sim.stdout.contains("every expectation met"));
     assert_metrics_null(&rs);
-    assert_eq!(rs["checks"].as_array().unwrap().len(), 0, "nothing evaluated");
+    assert_eq!(
+        rs["checks"].as_array().unwrap().len(),
+        0,
+        "nothing evaluated"
+    );
     // The plant layer latched its own trip with the distinct reason, at the divergence tick.
     let events = rs["interlock"]["events"].as_array().unwrap();
     let own = events
@@ -137,7 +142,11 @@ fn a_run_without_a_declared_bound_is_ran_not_pass() {
     assert_eq!(r.status.code(), Some(0), "{}", r.stdout);
     assert_eq!(rep["result"], "ran");
     assert!(rep["divergence"].is_null());
-    assert!(r.stdout.contains("result: ran (no bound declared"), "{}", r.stdout);
+    assert!(
+        r.stdout.contains("result: ran (no bound declared"),
+        "{}",
+        r.stdout
+    );
     assert!(!r.stdout.contains("every expectation met"));
     assert!(!r.stdout.contains("result: pass"));
     // What was evaluated is listed: the default no-trip rule, which is not a declared bound.
@@ -245,11 +254,54 @@ fn injected_faults_are_reported_with_the_tick_they_took_effect() {
             .unwrap_or_else(|| panic!("{mode}: {}", rep["checks"]));
         assert_eq!(tol["result"], "pass");
         assert_eq!(rep["result"], "pass");
-        assert!(r.stdout.contains("faults: 2 injected faults"), "{}", r.stdout);
+        assert!(
+            r.stdout.contains("faults: 2 injected faults"),
+            "{}",
+            r.stdout
+        );
         assert!(
             r.stdout.contains("pump_leakage_growth (plant) at 0.1 s (tick 1000), magnitude 5: took effect at tick 1000"),
             "{}",
             r.stdout
         );
     }
+}
+
+#[test]
+fn a_diverging_plant_fails_with_its_reason_in_real_time() {
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-diverge-rt").unwrap();
+    let file = scenario(base.path(), "stiff", STIFF);
+    let dir = base.path().join("rt");
+    let (r, rep) = run(&["run", &file], &dir);
+    assert_eq!(r.status.code(), Some(1), "{}\n{}", r.stdout, r.stderr);
+    assert_eq!(rep["mode"], "realtime");
+    assert_eq!(rep["result"], "fail");
+    // Commands may come late in real time, so the trajectory (and the tick) may differ from the logical
+    // runs'; the reason's form, the plant's own trip and the null metrics may not.
+    let tick = rep["divergence"]["tick"].as_u64().expect("divergence.tick");
+    let signal = rep["divergence"]["signal"].as_str().unwrap();
+    assert_ne!(signal, "unknown", "the plant's status named it");
+    let reason = format!("plant diverged at tick {tick} ({signal})");
+    assert!(
+        rep["failures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|f| f == reason.as_str()),
+        "{}",
+        rep["failures"]
+    );
+    assert_metrics_null(&rep);
+    let events = rep["interlock"]["events"].as_array().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e["layer"] == "plant" && e["reason"] == "plant-diverged"),
+        "{events:?}"
+    );
+    // The check allocates nothing in the plant's loop, diverged or not.
+    let allocs: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("plant.allocs.json")).unwrap())
+            .unwrap();
+    assert_eq!(allocs["loop_allocs"], 0, "{allocs}");
 }

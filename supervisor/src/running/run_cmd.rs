@@ -307,8 +307,11 @@ pub fn run_with(
     if let Some(c) = args.cpu {
         if !cpus.contains(&c) {
             return Err(CliError::invalid(format!(
-                "--cpu {c}: no such CPU on this machine (valid {:?})",
-                cpus
+                "--cpu {c}: no such CPU on this machine (valid {})",
+                cpus.iter()
+                    .map(|c| c.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
     }

@@ -295,17 +295,25 @@ fn print_summary(dir: &Path, r: &RunReport) {
     if let Some(dv) = &r.divergence {
         println!(
             "  PLANT DIVERGED at tick {} ({} s): {} turned non-finite; physics stopped, safe state commanded, every metric null",
-            dv.tick, dv.t_s, dv.signal
+            dv.tick,
+            fixed(dv.t_s, 4),
+            dv.signal
         );
     }
     let il = &r.interlock;
     if il.tripped {
+        let attribution = il
+            .events
+            .iter()
+            .find(|e| e.first)
+            .map_or("unexplained", |e| e.attribution.as_str());
         println!(
-            "  interlock: TRIPPED ({} by the {} layer, fault tick {}, trip tick {})",
+            "  interlock: TRIPPED ({} by the {} layer, fault tick {}, trip tick {}, attributed to {attribution}; {})",
             il.reason.as_deref().unwrap_or("unknown"),
             il.layer.as_deref().unwrap_or("unknown"),
             opt_tick(il.fault_tick),
-            opt_tick(il.trip_tick)
+            opt_tick(il.trip_tick),
+            crate::outputs::count(il.events.len(), "detection")
         );
     } else {
         println!("  interlock: not tripped");

@@ -138,7 +138,8 @@ pub fn run_part(cfg: &E2eConfig, dir: &Path) -> Result<Part, CliError> {
         .and_then(|t| serde_json::from_str(&t).ok())
         .ok_or_else(|| {
             CliError::infra(format!(
-                "eha run exited {code:?} without a readable {}: {}",
+                "eha run {} without a readable {}: {}",
+                code.map_or("was killed".to_string(), |c| format!("exited {c}")),
                 report_path.display(),
                 stderr.lines().next().unwrap_or("")
             ))
