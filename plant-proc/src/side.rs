@@ -748,3 +748,22 @@ pub fn command_from_payload(c: &rt_core::contract::payloads::CommandsV2) -> Comm
         mode_valve_active: c.mode_valve_cmd == 1,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_non_finite_variable_names_the_divergence() {
+        let mut x = ContinuousState::default();
+        assert_eq!(first_non_finite(&x), None);
+        x.p2_pa = f64::INFINITY;
+        x.v_rod_m_s = f64::NAN;
+        let i = first_non_finite(&x).unwrap();
+        let d = Divergence { tick: 7, signal: i };
+        assert_eq!(d.signal_name(), "p2_pa");
+        assert_eq!(Divergence::signal_of_code(d.code()), Some("p2_pa"));
+        assert_eq!(Divergence::signal_of_code(0), None);
+        assert_eq!(Divergence::signal_of_code(10_000), None);
+    }
+}

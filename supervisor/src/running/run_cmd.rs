@@ -53,18 +53,18 @@ const SUPERVISOR_PERIOD: Duration = Duration::from_millis(1);
 const HEARTBEAT_DEADLINE: Duration = Duration::from_secs(2);
 
 /// The report's interlock events of a real-time or lockstep run: the plant's trips from its records, the
-/// controller's latched monitor, the supervisor layer's latches with what it knew then.
+/// controller's latched monitor, the supervisor layer's latches with what it knew then. `inputs`: the
+/// scenario, the plan, the late ticks and the divergence the attribution looks at.
 fn realtime_events(
     l: &crate::studies::scenarios::Loaded,
     timing: &crate::studies::sim::RunTiming,
-    plan: &ProcessFaultPlan,
+    inputs: &crate::studies::trips::TripInputs<'_>,
     seen: &super::merge::InterlockSeen,
-    late: &[u64],
     // None in lockstep (the supervisor layer is the twin's there).
     guard: Option<&Guard>,
     trip: Option<ControllerTrip>,
-    diverged_at: Option<u64>,
 ) -> Vec<crate::outputs::report::InterlockEvent> {
+    let plan = inputs.plan;
     let stall_near = |k: u64, w: u64| guard.is_some_and(|g| g.stall_near(k, w));
     // The wake-up lateness of both processes when the supervisor saw process `c`'s latch of `trip_tick`
     // (real time only: a process's latch reaches the supervisor in its status).
@@ -77,16 +77,9 @@ fn realtime_events(
                 .map(|(_, l)| *l)
         })
     };
-    use crate::studies::trips::{role_name, TripInputs};
+    use crate::studies::trips::role_name;
     use rt_core::contract::interlock::Trip;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
-    let inputs = TripInputs {
-        scenario: &l.scenario,
-        plan,
-        period_ns: timing.period_ns,
-        late,
-        diverged_at,
-    };
     let n = u64::from(l.scenario.interlock.watchdog_ticks);
     let window = 2 * n;
     let mut out = Vec::new();
@@ -754,15 +747,20 @@ pub fn run_with(
                 .unwrap_or("unknown")
                 .to_string(),
         });
+    let inputs = crate::studies::trips::TripInputs {
+        scenario: &l.scenario,
+        plan: &plan,
+        period_ns: timing.period_ns,
+        late: &late,
+        diverged_at: divergence.as_ref().map(|d| d.tick),
+    };
     let events = realtime_events(
         &l,
         &timing,
-        &plan,
+        &inputs,
         &merger.seen,
-        &late,
         realtime.then_some(&guard),
         trip,
-        divergence.as_ref().map(|d| d.tick),
     );
     let sim_run = SimRun {
         timing,

@@ -121,7 +121,7 @@ impl TripInputs<'_> {
         let mut e = self.event(&trip, code_name.to_string(), Some("control"), false);
         if self.injected_before(trip_tick).is_none()
             && !self.late_within(trip_tick, 10)
-            && !self.diverged_at.is_some_and(|d| d <= trip_tick)
+            && self.diverged_at.is_none_or(|d| d > trip_tick)
         {
             e.attribution = self.unexplained().as_str().into();
         }
