@@ -52,17 +52,18 @@ const SUPERVISOR_PERIOD: Duration = Duration::from_millis(1);
 const HEARTBEAT_DEADLINE: Duration = Duration::from_secs(2);
 
 /// The report's interlock events of a real-time or lockstep run: the plant's trips from its records, the
-/// controller's latched monitor, the supervisor layer's latches with what it knew then.
+/// controller's latched monitor, the supervisor layer's latches with what it knew then. `inputs`: the
+/// scenario, the plan, the late ticks and the divergence the attribution looks at.
 fn realtime_events(
     l: &crate::studies::scenarios::Loaded,
     timing: &crate::studies::sim::RunTiming,
-    plan: &ProcessFaultPlan,
+    inputs: &crate::studies::trips::TripInputs<'_>,
     seen: &super::merge::InterlockSeen,
-    late: &[u64],
     // None in lockstep (the supervisor layer is the twin's there).
     guard: Option<&Guard>,
     trip: Option<ControllerTrip>,
 ) -> Vec<crate::outputs::report::InterlockEvent> {
+    let plan = inputs.plan;
     let stall_near = |k: u64, w: u64| guard.is_some_and(|g| g.stall_near(k, w));
     // The wake-up lateness of both processes when the supervisor saw process `c`'s latch of `trip_tick`
     // (real time only: a process's latch reaches the supervisor in its status).
@@ -75,15 +76,9 @@ fn realtime_events(
                 .map(|(_, l)| *l)
         })
     };
-    use crate::studies::trips::{role_name, TripInputs};
+    use crate::studies::trips::role_name;
     use rt_core::contract::interlock::Trip;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
-    let inputs = TripInputs {
-        scenario: &l.scenario,
-        plan,
-        period_ns: timing.period_ns,
-        late,
-    };
     let n = u64::from(l.scenario.interlock.watchdog_ticks);
     let window = 2 * n;
     let mut out = Vec::new();
@@ -295,8 +290,11 @@ pub fn run_with(
     if let Some(c) = args.cpu {
         if !cpus.contains(&c) {
             return Err(CliError::invalid(format!(
-                "--cpu {c}: no such CPU on this machine (valid {:?})",
-                cpus
+                "--cpu {c}: no such CPU on this machine (valid {})",
+                cpus.iter()
+                    .map(|c| c.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
     }
@@ -723,12 +721,31 @@ pub fn run_with(
     });
     // Late ticks: every tick the plant applied anything but u_{k-1}.
     let late: Vec<u64> = schedule.applied_exceptions.iter().map(|e| e.0).collect();
+    // The plant's divergence: its trip in the records (the tick), its status (the variable).
+    let divergence = merger
+        .seen
+        .plant_trips
+        .iter()
+        .find(|t| t.1 == rt_core::contract::payloads::InterlockReason::PlantDiverged.as_u32())
+        .map(|&(tick, _)| crate::outputs::report::DivergenceReport {
+            tick,
+            t_s: crate::studies::sim::tick_time_s(tick, timing.period_ns),
+            signal: plant_proc::side::Divergence::signal_of_code(final_plant.fault_code)
+                .unwrap_or("unknown")
+                .to_string(),
+        });
+    let inputs = crate::studies::trips::TripInputs {
+        scenario: &l.scenario,
+        plan: &plan,
+        period_ns: timing.period_ns,
+        late: &late,
+        diverged_at: divergence.as_ref().map(|d| d.tick),
+    };
     let events = realtime_events(
         &l,
         &timing,
-        &plan,
+        &inputs,
         &merger.seen,
-        &late,
         realtime.then_some(&guard),
         trip,
     );
@@ -738,6 +755,9 @@ pub fn run_with(
         wall_s,
         late_commands: counts.late_commands,
         events,
+        fault_mask: merger.seen.fault_mask.clone(),
+        delivered: guard.delivered.clone(),
+        divergence,
     };
     let mut report = build_report(&l, &sim_run, mode.name())?;
     report.counters = Counters {
@@ -786,9 +806,7 @@ pub fn run_with(
     if let Some(h) = hung {
         report.failures.push(h);
     }
-    if !report.failures.is_empty() {
-        report.result = "fail";
-    }
+    report.result = crate::outputs::report::result_of(&report.failures, &report.checks);
     write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
     if !exit.ok && !interrupted {
         crate::error::warn(
@@ -802,11 +820,7 @@ pub fn run_with(
         );
     }
     if hooks.quiet {
-        return Ok(if report.result == "pass" {
-            crate::error::EXIT_OK
-        } else {
-            crate::error::EXIT_FAILED
-        });
+        return Ok(crate::studies::sim_cmd::exit_code(report.result));
     }
     finish(&dir, &report, args.json)
 }

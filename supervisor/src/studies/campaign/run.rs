@@ -242,7 +242,10 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
         return Ok(error_row(
             e,
             name,
-            &format!("eha run exited {code:?}: {last}"),
+            &format!(
+                "eha run {}: {last}",
+                code.map_or("was killed by a signal".to_string(), |c| format!("exited {c}"))
+            ),
         ));
     }
     let report = std::fs::read_to_string(dir.join("report.json"))
@@ -374,6 +377,15 @@ fn row_of(
         plan.tolerated_error_max_deg,
     )
     .to_string();
+    // A plant that diverged gave no physics to judge: the entry did not run to a result.
+    if let Some(d) = report["divergence"].as_object() {
+        r.outcome = "error".to_string();
+        r.error = format!(
+            "plant diverged at tick {} ({})",
+            d.get("tick").and_then(Value::as_u64).unwrap_or(0),
+            d.get("signal").and_then(Value::as_str).unwrap_or("?")
+        );
+    }
     r.expectation = expectation(&r.outcome, &e.expect).to_string();
     r
 }
