@@ -9,14 +9,18 @@ Each run is the scenario (`eha check NAME --resolved`) with `[params.plant] KEY 
 `--both`, the controller's nominal model gets the same value), run in process with a full-rate trace
 (`--decimate 1`). Per run it prints:
 
-- `verdict`: `ok` (finite, the scenario's expectations met, no Nyquist ringing), `ringing` (finite and met,
-  but a chamber pressure or the q current alternates tick to tick, the Nyquist signature of a step too long
-  for a mode, for more than `--ring` ticks in a row), `fails` (finite, an expectation missed or an unexpected trip), `non-finite` (a plant
-  state became NaN or infinite), `refused` (the scenario or the trim refused the value: the message is shown);
+- `verdict`: `ok` (finite, the scenario's expectations met, no Nyquist ringing); `ringing` (finite and met,
+  but a chamber pressure or the q current alternates tick to tick, the Nyquist signature of a mode the step
+  no longer resolves, for more than `--ring` ticks in a row); `fails` (finite, an expectation missed or an
+  unexpected trip); `non-finite` (a plant state became NaN or infinite); `refused` (the scenario, the
+  parameter ranges or the trim refused the value: the message is shown);
 - the first non-finite tick, the interlock's reason and tick, the largest |p1|, |p2|, |isq| and the longest
   alternation (`ring`, ticks).
 
-Only the standard library; the run directories are removed unless `--keep DIR` is given.
+Only the standard library; the run directories are removed unless `--keep DIR` is given. Values outside
+the parameter ranges are refused: the sweeps of docs/PARAMETER-RANGES.md beyond today's range ends ran on
+the build before the ranges were narrowed (commit 7a4b08c). A scenario that already overrides KEY is refused
+(a duplicate TOML key).
 """
 
 import argparse

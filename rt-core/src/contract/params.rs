@@ -191,13 +191,14 @@ pub mod step_limited {
     pub const RELIEF_FULL_FLOW_M3_S: Range = Range::above(0.0, 2e-2);
     /// Damping orifice (mode valve in damping): V / (2 beta G); the sweep went non-finite from 3.3e-8.
     pub const DAMPING_ORIFICE_M3_S_PA: Range = Range::within(0.0, 1e-8);
-    /// Pump cross-port leakage: V / (2 beta G). (The pump cannot hold the corner load from about 1e-11:
-    /// that is the physics, not the step.)
-    pub const PUMP_INTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-8);
-    /// Pump port-to-case leakage: V / (beta G).
-    pub const PUMP_EXTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 2e-8);
-    /// Cross-piston leakage: V / (2 beta G).
-    pub const CROSS_PISTON_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-8);
+    /// Pump cross-port leakage. The step would hold 1e-8 (V / (2 beta G) = 38 us); the range ends at 1e-10,
+    /// where the pump can still be trimmed at every corner (from 1e-9 the source cannot deliver the power the
+    /// trim needs). The pump cannot hold the corner load from about 1e-11: that is the physics, not the step.
+    pub const PUMP_INTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
+    /// Pump port-to-case leakage (the step would hold 2e-8; trimmable to about 3e-10).
+    pub const PUMP_EXTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
+    /// Cross-piston leakage (the step would hold 1e-8; trimmable to about 3e-10).
+    pub const CROSS_PISTON_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
     /// Ld and Lq: the bridge-off decay (Ra + r_off) / L (20 200 1/s at the defaults) and, bridge on, the
     /// current loop designed for them. The sweeps went non-finite below 3.2e-5 (controller nominal) and the
     /// decay reaches [`MIN_TIME_CONSTANT_S`] at 1.82e-4.

@@ -10,4 +10,6 @@ pub mod sim_cmd;
 pub mod trips;
 
 #[cfg(test)]
+mod range_tests;
+#[cfg(test)]
 mod sim_tests;
