@@ -242,12 +242,27 @@ pub mod step_limited {
     /// Every step-limited key with its range (the tests run the plant at each end).
     pub const ALL: &[(&str, Range)] = &[
         ("hydraulic.bulk_modulus_pa", BULK_MODULUS_PA),
-        ("hydraulic.check_valve_full_flow_m3_s", CHECK_VALVE_FULL_FLOW_M3_S),
+        (
+            "hydraulic.check_valve_full_flow_m3_s",
+            CHECK_VALVE_FULL_FLOW_M3_S,
+        ),
         ("hydraulic.relief_full_flow_m3_s", RELIEF_FULL_FLOW_M3_S),
-        ("hydraulic.damping_orifice_conductance_m3_s_pa", DAMPING_ORIFICE_M3_S_PA),
-        ("pump.internal_leakage_m3_s_pa", PUMP_INTERNAL_LEAKAGE_M3_S_PA),
-        ("pump.external_leakage_m3_s_pa", PUMP_EXTERNAL_LEAKAGE_M3_S_PA),
-        ("jack.cross_piston_leakage_m3_s_pa", CROSS_PISTON_LEAKAGE_M3_S_PA),
+        (
+            "hydraulic.damping_orifice_conductance_m3_s_pa",
+            DAMPING_ORIFICE_M3_S_PA,
+        ),
+        (
+            "pump.internal_leakage_m3_s_pa",
+            PUMP_INTERNAL_LEAKAGE_M3_S_PA,
+        ),
+        (
+            "pump.external_leakage_m3_s_pa",
+            PUMP_EXTERNAL_LEAKAGE_M3_S_PA,
+        ),
+        (
+            "jack.cross_piston_leakage_m3_s_pa",
+            CROSS_PISTON_LEAKAGE_M3_S_PA,
+        ),
         ("pmsm.ld_h", INDUCTANCE_H),
         ("pmsm.lq_h", INDUCTANCE_H),
         ("pmsm.ra_ohm", RA_OHM),
@@ -263,8 +278,14 @@ pub mod step_limited {
         ("jack.end_stop_damping_n_s_m", END_STOP_DAMPING_N_S_M),
         ("jack.rod_mass_kg", ROD_MASS_KG),
         ("jack.body_mass_kg", BODY_MASS_KG),
-        ("elevator.stop_stiffness_nm_rad", TRAVEL_STOP_STIFFNESS_NM_RAD),
-        ("elevator.stop_damping_nm_s_rad", TRAVEL_STOP_DAMPING_NM_S_RAD),
+        (
+            "elevator.stop_stiffness_nm_rad",
+            TRAVEL_STOP_STIFFNESS_NM_RAD,
+        ),
+        (
+            "elevator.stop_damping_nm_s_rad",
+            TRAVEL_STOP_DAMPING_NM_S_RAD,
+        ),
         ("faults.jam_stiffness_nm_rad", JAM_STIFFNESS_NM_RAD),
         ("faults.jam_damping_nm_s_rad", JAM_DAMPING_NM_S_RAD),
     ];
@@ -924,11 +945,7 @@ impl EhaParams {
             d.source_resistance_ohm,
             sl::SOURCE_RESISTANCE_OHM,
         )?;
-        check(
-            "dc_bus.capacitance_f",
-            d.capacitance_f,
-            sl::CAPACITANCE_F,
-        )?;
+        check("dc_bus.capacitance_f", d.capacitance_f, sl::CAPACITANCE_F)?;
         check(
             "dc_bus.chopper_off_v",
             d.chopper_off_v,
@@ -1333,7 +1350,9 @@ mod tests {
         );
         // A combination: each alone is inside its range, together the check valves are too fast.
         let e = d
-            .with_overrides("[hydraulic]\nbulk_modulus_pa = 1.5e9\ncheck_valve_full_flow_m3_s = 2e-3\n")
+            .with_overrides(
+                "[hydraulic]\nbulk_modulus_pa = 1.5e9\ncheck_valve_full_flow_m3_s = 2e-3\n",
+            )
             .unwrap_err();
         assert!(matches!(e, ParamError::Inconsistent(_)), "{e}");
         assert!(e.to_string().contains("check_valve_full_flow_m3_s"), "{e}");
@@ -1344,7 +1363,10 @@ mod tests {
         let e = d
             .with_overrides("[dc_bus]\ncapacitance_f = 4e-4\nsource_resistance_ohm = 0.08\n")
             .unwrap_err();
-        assert!(e.to_string().contains("dc_bus.source_resistance_ohm"), "{e}");
+        assert!(
+            e.to_string().contains("dc_bus.source_resistance_ohm"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -66,7 +66,9 @@ fn scenario(key: &str, value: f64) -> String {
     let line = format!("{key} = {value:e}\n");
     let fault: String = condition(key)
         .iter()
-        .map(|(kind, t, m)| format!("[[faults]]\nt_s = {t}\nkind = \"{kind}\"\nmagnitude = {m:?}\n\n"))
+        .map(|(kind, t, m)| {
+            format!("[[faults]]\nt_s = {t}\nkind = \"{kind}\"\nmagnitude = {m:?}\n\n")
+        })
         .collect();
     format!(
         "name = \"range-end\"\nduration_s = 0.3\n\n\
