@@ -195,8 +195,9 @@ pub mod step_limited {
     /// where the pump can still be trimmed at every corner (from 1e-9 the source cannot deliver the power the
     /// trim needs). The pump cannot hold the corner load from about 1e-11: that is the physics, not the step.
     pub const PUMP_INTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
-    /// Pump port-to-case leakage (the step would hold 2e-8; trimmable to about 3e-10).
-    pub const PUMP_EXTERNAL_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
+    /// Pump port-to-case leakage (the step would hold 2e-8; trimmable to about 3e-10). Not 0: the trim needs
+    /// the case path (with none, no chamber pressure level balances the anti-cavitation feed).
+    pub const PUMP_EXTERNAL_LEAKAGE_M3_S_PA: Range = Range::above(0.0, 1e-10);
     /// Cross-piston leakage (the step would hold 1e-8; trimmable to about 3e-10).
     pub const CROSS_PISTON_LEAKAGE_M3_S_PA: Range = Range::within(0.0, 1e-10);
     /// Ld and Lq: the bridge-off decay (Ra + r_off) / L (20 200 1/s at the defaults) and, bridge on, the
@@ -210,8 +211,9 @@ pub mod step_limited {
     pub const OFF_STATE_DECAY_OHM: Range = Range::above(0.0, 6.0);
     /// DC-link capacitor: the source's R C (47 us at the defaults).
     pub const CAPACITANCE_F: Range = Range::within(4e-4, 10.0);
-    /// Source resistance: the source's R C.
-    pub const SOURCE_RESISTANCE_OHM: Range = Range::within(0.08, 1e3);
+    /// Source resistance: the source's R C. (Up to 1 ohm the paper case and the corners run; at 1000 ohm,
+    /// the old end, the source cannot deliver the power the trim needs.)
+    pub const SOURCE_RESISTANCE_OHM: Range = Range::within(0.08, 1.0);
     /// Transmission stiffness on the rod mass (omega = sqrt((k + k_oil) / M1)); non-finite from 3.1e10.
     pub const LINKAGE_STIFFNESS_N_M: Range = Range::above(0.0, 3e9);
     /// Transmission damping on the rod mass (c / M1); non-finite from 3.6e5.

@@ -90,22 +90,36 @@ fn stiff_parameter_range_ends_stay_finite_at_the_default_step() {
     let nominal = EhaParams::nominal();
     assert_eq!(nominal.integrator.substep_s(), step_limited::SUBSTEP_S);
     let mut runs = 0;
+    let mut bad = Vec::new();
     for (key, range) in step_limited::ALL {
         for value in ends(range) {
             let text = scenario(key, value);
-            let mut l = from_bytes(text.as_bytes(), &format!("{key} = {value:e}"))
-                .unwrap_or_else(|e| panic!("{key} = {value:e} must be valid: {e}"));
-            let r = run_in_process(&mut l, &opts).unwrap();
+            let mut l = match from_bytes(text.as_bytes(), &format!("{key} = {value:e}")) {
+                Ok(l) => l,
+                Err(e) => {
+                    bad.push(format!("{key} = {value:e} must be valid: {e}"));
+                    continue;
+                }
+            };
+            let r = match run_in_process(&mut l, &opts) {
+                Ok(r) => r,
+                Err(e) => {
+                    bad.push(format!("{key} = {value:e} must run: {e}"));
+                    continue;
+                }
+            };
             let d = &r.trace.data;
             for col in STATE {
                 let c = d.column(col).unwrap();
                 assert!(c.len() >= 3000, "{key} = {value:e}: {} rows", c.len());
                 if let Some(i) = c.iter().position(|x| !x.is_finite()) {
-                    panic!("{key} = {value:e}: {col} not finite at row {i}: {}", c[i]);
+                    bad.push(format!("{key} = {value:e}: {col} not finite at row {i}"));
+                    break;
                 }
             }
             runs += 1;
         }
     }
+    assert!(bad.is_empty(), "{bad:#?}");
     assert!(runs >= 2 * step_limited::ALL.len() - 12, "{runs} runs");
 }
