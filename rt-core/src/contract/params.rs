@@ -163,9 +163,9 @@ fn check_int(path: &str, value: u64, lo: u64, hi: u64) -> Result<(), ParamError>
 /// They are the ranges the default step supports: a 100 us tick in 2 RK4 substeps, `h` = 50 us. RK4 is stable
 /// for `|lambda h| <= 2.785` on a real eigenvalue and `omega h <= 2.83` on an oscillatory one; each range end
 /// keeps the eigenvalue it sets stable at **twice** that substep (margin 2 on the step: `|lambda| h <= 1.39`,
-/// `omega h <= 1.41`, i.e. a time constant of at least [`MIN_TIME_CONSTANT_S`]), with the other parameters
-/// at their defaults, and the sweeps of docs/PARAMETER-RANGES.md found every run at a range end finite and
-/// well-behaved. Parameters whose stiff term saturates (the Coulomb smoothings, the mode valve's travel, the
+/// `omega h <= 1.41`, i.e. a time constant of at least 36 us), with the other parameters at their
+/// defaults, and the sweeps of docs/PARAMETER-RANGES.md found every run at a range end finite (and
+/// well-behaved, except where the physics fails first: large leakages, a large Lq). Parameters whose stiff term saturates (the Coulomb smoothings, the mode valve's travel, the
 /// cavitation band) keep their wider ranges: the sweeps found them finite down to their ends.
 ///
 /// Combinations are checked too: each valve or leakage conductance against the bulk modulus, the bridge-off
@@ -182,8 +182,9 @@ pub mod step_limited {
 
     /// Effective bulk modulus. Below 1e8 the oil column is too soft to hold the corner load (tracking fails
     /// from 1.8e7); above, the open check valve's chamber time constant (95 us at 700 MPa) reaches
-    /// [`MIN_TIME_CONSTANT_S`] at 1.85e9, the oil column's mode (1.4 kHz at 700 MPa) at 1e10, and the sweeps
-    /// ring from 1.8e10 and go non-finite from 5.6e10.
+    /// [`MIN_TIME_CONSTANT_S`] at 1.85e9, the oil column's mode (1.4 kHz at 700 MPa) at 1e10; the sweeps go
+    /// non-finite from 3.2e9 with a check valve stuck open, ring from 1.8e10 and go non-finite from 5.6e10 at
+    /// the sea-level 800 km/h corner.
     pub const BULK_MODULUS_PA: Range = Range::within(1e8, 1.5e9);
     /// Check valves' full flow (at `check_valve_full_open_pa`): chamber time constant V / (beta G).
     pub const CHECK_VALVE_FULL_FLOW_M3_S: Range = Range::above(0.0, 2e-3);
