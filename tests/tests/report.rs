@@ -49,9 +49,11 @@ fn scenario(dir: &Path, name: &str, extra: &str) -> String {
     path.display().to_string()
 }
 
-/// The user's case: `hydraulic.bulk_modulus_pa = 1e11` as a plant override.
-const STIFF: &str =
-    "[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n\n[expect]\nsettling_time_max_s = 0.2\n";
+/// A plant that diverges with valid parameters: the user's stiff case (`bulk_modulus_pa = 1e11`) is now
+/// refused by the parameter ranges of the default step, but the ranges hold for that step only; one RK4
+/// step per 250 us tick, at the top of the bulk modulus range, is not stable (non-finite near tick 190).
+const STIFF: &str = "[timing]\nperiod = \"250us\"\n\n[params.plant.integrator]\nsubsteps_per_tick = 1\n\n\
+                     [params.plant.hydraulic]\nbulk_modulus_pa = 1.5e9\n\n[expect]\nsettling_time_max_s = 0.2\n";
 
 /// No measured value of a diverged run is a number (0.0 least of all).
 fn assert_metrics_null(rep: &Value) {
@@ -132,11 +134,12 @@ fn a_diverging_plant_fails_with_its_reason_in_process_and_in_lockstep() {
 #[test]
 fn a_run_without_a_declared_bound_is_ran_not_pass() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-ran").unwrap();
-    // The user's second case: a soft fluid, no bound: the surface ends short and nothing says it passed.
+    // The user's second case: a soft fluid, no bound: the surface ends short and nothing says it passed
+    // (1e6 Pa is now below the range; its lowest end, 1e8 Pa, is soft enough to show it).
     let file = scenario(
         base.path(),
         "soft",
-        "[params.plant.hydraulic]\nbulk_modulus_pa = 1e6\n",
+        "[params.plant.hydraulic]\nbulk_modulus_pa = 1e8\n",
     );
     let (r, rep) = run(&["sim", &file], &base.path().join("run"));
     assert_eq!(r.status.code(), Some(0), "{}", r.stdout);

@@ -185,18 +185,29 @@ fn trace_hash_is_deterministic_and_sensitive() {
 
 /// A short scenario with `extra` appended (parameter overrides, an `[expect]` table, faults).
 fn short(extra: &str) -> Loaded {
+    short_for(0.05, extra)
+}
+
+/// A plant that diverges with valid parameters (the ranges hold for the default step only): one RK4 step
+/// per 250 us tick at the top of the bulk modulus range goes non-finite near tick 190 (0.048 s).
+const DIVERGING: &str =
+    "[timing]\nperiod = \"250us\"\n\n[params.plant.integrator]\nsubsteps_per_tick = 1\n\n\
+                         [params.plant.hydraulic]\nbulk_modulus_pa = 1.5e9\n";
+
+/// `short`, `duration_s` long.
+fn short_for(duration_s: f64, extra: &str) -> Loaded {
     let text = format!(
-        "name = \"short\"\nduration_s = 0.05\n\n[setpoint]\ninitial_deg = 4.0\nsegments = [{{ kind = \"step\", t_s = 0.01, target_deg = 5.0 }}]\n\n{extra}"
+        "name = \"short\"\nduration_s = {duration_s}\n\n[setpoint]\ninitial_deg = 4.0\nsegments = [{{ kind = \"step\", t_s = 0.01, target_deg = 5.0 }}]\n\n{extra}"
     );
     from_bytes(text.as_bytes(), "short.toml").unwrap()
 }
 
 #[test]
 fn a_diverging_plant_stops_goes_safe_and_fails_with_the_signal() {
-    let mut l = short("[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n");
+    let mut l = short_for(0.1, DIVERGING);
     let r = run_in_process(&mut l, &opts(1)).unwrap();
     let dv = r.divergence.clone().expect("the plant diverged");
-    assert!(dv.tick < 100, "non-finite within a few ticks: {dv:?}");
+    assert!(dv.tick < 400, "non-finite within 0.1 s: {dv:?}");
     assert!(
         plant_proc::ContinuousState::NAMES.contains(&dv.signal.as_str()),
         "{dv:?}"
@@ -349,8 +360,9 @@ fn the_report_lists_each_injected_fault_with_the_tick_it_took_effect() {
     assert_eq!(rep.result, "ran");
     assert!(rep.checks.is_empty());
     // A fault scheduled after the plant diverged never took effect.
-    let mut l = short(
-        "[params.plant.hydraulic]\nbulk_modulus_pa = 1e11\n\n[[faults]]\nt_s = 0.02\nkind = \"pump_leakage_growth\"\nmagnitude = 5.0\n",
+    let mut l = short_for(
+        0.1,
+        &format!("{DIVERGING}\n[[faults]]\nt_s = 0.09\nkind = \"pump_leakage_growth\"\nmagnitude = 5.0\n"),
     );
     let r = run_in_process(&mut l, &opts(10)).unwrap();
     let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();

@@ -244,7 +244,9 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
             name,
             &format!(
                 "eha run {}: {last}",
-                code.map_or("was killed by a signal".to_string(), |c| format!("exited {c}"))
+                code.map_or("was killed by a signal".to_string(), |c| format!(
+                    "exited {c}"
+                ))
             ),
         ));
     }
