@@ -127,6 +127,22 @@ pub struct StepMetrics {
     pub surface_error_deg: Option<f64>,
 }
 
+impl StepMetrics {
+    /// A segment with nothing measured (yet, or at all: a diverged run): every metric null.
+    pub fn unmeasured(t_s: f64, target_deg: f64) -> StepMetrics {
+        StepMetrics {
+            t_s,
+            target_deg,
+            final_deg: None,
+            steady_state_error_deg: None,
+            rise_time_s: None,
+            settling_time_s: None,
+            overshoot_pct: None,
+            surface_error_deg: None,
+        }
+    }
+}
+
 /// The segments of a piecewise-constant target: the initial one, then one at every sample where the
 /// target's value changes (the change's time is that sample's time).
 pub fn step_segments(series: &Series) -> Vec<StepSegment> {
@@ -179,16 +195,7 @@ fn segment_metrics(
     t_next: f64,
 ) -> StepMetrics {
     let (t, m) = (series.t_s, series.measured);
-    let mut out = StepMetrics {
-        t_s: seg.t_s,
-        target_deg: seg.target,
-        final_deg: None,
-        steady_state_error_deg: None,
-        rise_time_s: None,
-        settling_time_s: None,
-        overshoot_pct: None,
-        surface_error_deg: None,
-    };
+    let mut out = StepMetrics::unmeasured(seg.t_s, seg.target);
     if i0 >= i1 {
         return out;
     }

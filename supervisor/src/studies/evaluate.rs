@@ -71,16 +71,7 @@ pub fn controlled_deg(d: &TraceData, s: &Scenario, p: &EhaParams) -> Result<Vec<
 fn diverged_setpoints(s: &Scenario, t0: f64) -> Vec<SetpointReport> {
     let null = |kind, t_s, target_deg| SetpointReport {
         kind,
-        step: StepMetrics {
-            t_s,
-            target_deg,
-            final_deg: None,
-            steady_state_error_deg: None,
-            rise_time_s: None,
-            settling_time_s: None,
-            overshoot_pct: None,
-            surface_error_deg: None,
-        },
+        step: StepMetrics::unmeasured(t_s, target_deg),
         hold_error_max_deg: None,
         surface_error_estimate_deg: None,
         tracking: None,
