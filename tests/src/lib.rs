@@ -160,6 +160,33 @@ pub fn run_with_timeout(cmd: &mut Command, timeout: Duration) -> Finished {
     }
 }
 
+/// The `report.json` a run wrote into `dir`.
+pub fn report(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
+    serde_json::from_str(&text).expect("report.json is JSON")
+}
+
+/// `eha ARGS --out OUT` (release binary) to its end, with the report it wrote: it did not panic and it
+/// wrote `report.json`.
+pub fn run_with_report(args: &[&str], out: &Path) -> (Finished, serde_json::Value) {
+    let r = run_with_timeout(
+        Command::new(release_bin("eha"))
+            .args(args)
+            .arg("--out")
+            .arg(out),
+        Duration::from_secs(300),
+    );
+    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
+    assert!(
+        out.join("report.json").is_file(),
+        "{args:?}: {} {}",
+        r.stdout,
+        r.stderr
+    );
+    let rep = report(out);
+    (r, rep)
+}
+
 /// The lines of a refusal on stderr: one line of ours (`eha: error: ...`), or clap's own message for a
 /// command-line mistake (`error: ...`, then its tip and usage lines, as clap writes them). Either way the
 /// first line says what is wrong.

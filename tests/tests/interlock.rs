@@ -3,7 +3,6 @@
 //! supervisor latches too (its latency is reported, never asserted), every trip is in the report, replay is
 //! identical, nothing is left running.
 
-use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
@@ -14,10 +13,7 @@ fn eha() -> Command {
     Command::new(release_bin("eha"))
 }
 
-fn report(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
-    serde_json::from_str(&text).expect("report.json is JSON")
-}
+use tests::report;
 
 const KILL: &str = r#"
 name = "rt-kill"

@@ -3,36 +3,13 @@
 //! checks and the injected faults are in report.json and in the summary, without Rust `Debug` formatting.
 
 use std::path::Path;
-use std::process::Command;
-use std::time::Duration;
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, Finished, TempDir};
-
-fn eha() -> Command {
-    Command::new(release_bin("eha"))
-}
-
-fn report(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
-    serde_json::from_str(&text).expect("report.json is JSON")
-}
+use tests::{Finished, TempDir};
 
 /// `eha ARGS --out OUT` (the summary on stdout), with the report it wrote.
 fn run(args: &[&str], out: &Path) -> (Finished, Value) {
-    let r = run_with_timeout(
-        eha().args(args).arg("--out").arg(out),
-        Duration::from_secs(300),
-    );
-    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
-    assert!(
-        out.join("report.json").is_file(),
-        "{args:?}: {} {}",
-        r.stdout,
-        r.stderr
-    );
-    let rep = report(out);
-    (r, rep)
+    tests::run_with_report(args, out)
 }
 
 /// A scenario file in `dir`: a short step with `extra` appended.

@@ -7,30 +7,16 @@ use std::process::Command;
 use std::time::Duration;
 
 use serde_json::Value;
-use tests::{release_bin, run_with_timeout, spawn_run, wait_gone, ChildGuard, TempDir};
+use tests::{release_bin, report, run_with_timeout, spawn_run, wait_gone, ChildGuard, TempDir};
 
 fn eha() -> Command {
     Command::new(release_bin("eha"))
 }
 
-fn report(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
-    serde_json::from_str(&text).expect("report.json is JSON")
-}
-
 fn run_json(args: &[&str], out: &Path) -> (Option<i32>, Value) {
-    let r = run_with_timeout(
-        eha().args(args).arg("--json").arg("--out").arg(out),
-        Duration::from_secs(300),
-    );
-    assert!(!r.stderr.contains("panicked"), "{}", r.stderr);
-    assert!(
-        out.join("report.json").is_file(),
-        "{args:?}: {} {}",
-        r.stdout,
-        r.stderr
-    );
-    (r.status.code(), report(out))
+    let args: Vec<&str> = args.iter().copied().chain(["--json"]).collect();
+    let (r, rep) = tests::run_with_report(&args, out);
+    (r.status.code(), rep)
 }
 
 #[test]
