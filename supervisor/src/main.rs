@@ -1,6 +1,7 @@
 //! `eha`: the EHA emulator's command-line tool and supervisor.
 
 mod error;
+mod machine;
 mod outputs;
 mod running;
 mod studies;
@@ -41,8 +42,8 @@ enum Command {
     /// system; all three without a part flag, at --period/--rate, under --load.
     Bench(tools::bench::BenchArgs),
     /// Run a scenario with the two real-time processes (eha-plant, eha-control) under this supervisor, in
-    /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the schedule for
-    /// `eha replay`.
+    /// real time (default) or lockstep; writes the same run directory as `eha sim`, plus the applied inputs
+    /// (schedule.json) for `eha replay`.
     Run(running::run_cmd::RunArgs),
     /// The two-process system on a repeating mission profile for `--duration`: an interval log and
     /// per-interval figures (latency, misses, page faults, context switches, RSS, allocations), report.json
@@ -50,7 +51,7 @@ enum Command {
     Soak(running::soak::SoakArgs),
     /// Remove what killed runs left behind (iceoryx2 resources of dead nodes, stale record rings).
     Clean(running::clean::CleanArgs),
-    /// Re-execute a run of `eha run` in one process with its recorded schedule and check its trace hash.
+    /// Re-execute a run of `eha run` in one process with its applied inputs and check its trace hash.
     Replay(studies::replay::ReplayArgs),
     /// Run a scenario in process (plant and controller in one thread, logical clock): the deterministic
     /// reference. Writes a run directory: report.json, trace.csv, the resolved scenario, parameters, plots.

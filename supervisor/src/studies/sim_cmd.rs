@@ -143,8 +143,7 @@ pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunR
             ..Counters::default()
         },
         timing: serde_json::to_value(run.timing).unwrap_or_default(),
-        machine: serde_json::to_value(crate::tools::doctor::machine_description())
-            .unwrap_or_default(),
+        machine: serde_json::to_value(crate::machine::machine_description()).unwrap_or_default(),
         seed: l.scenario.seed,
         revision: REVISION,
         files: Vec::new(),

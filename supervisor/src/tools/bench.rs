@@ -32,9 +32,9 @@ use serde::Serialize;
 
 use super::bench_cyclictest::{self as ct, CtHist};
 use super::bench_files::{write_bench_files, LoggedSlice};
-use super::doctor::MachineInfo;
 use super::load::{Load, LoadDescription, LoadKind};
 use crate::error::{CliError, CliResult, EXIT_OK};
+use crate::machine::MachineInfo;
 use crate::outputs::run_dir::create_run_dir;
 
 /// cyclictest-format histogram: 1 us bins up to this many microseconds (overflows counted beyond).
@@ -385,7 +385,7 @@ pub fn run(args: &BenchArgs) -> CliResult {
         load: load_kind,
     };
     let out = create_run_dir(args.out.as_deref(), "bench")?;
-    let machine = super::doctor::machine_description();
+    let machine = crate::machine::machine_description();
     // Bounds stress-ng's own run time should this process die: every part, plus start-up, with a margin.
     let max_s = (suite.duration_ns / 1_000_000_000 + 30) * parts.len() as u64 + 60;
     let load = Load::start(load_kind, online_cpus().len(), max_s)?;
@@ -455,7 +455,7 @@ fn summary_text(report: &SuiteReport<'_>, parts: &[Part]) -> String {
     );
     t.push_str(&format!(
         "machine: {}\n",
-        super::doctor::machine_line(report.machine)
+        crate::machine::machine_line(report.machine)
     ));
     t.push_str(&format!(
         "{}{}\n",

@@ -9,7 +9,7 @@ use rt_core::contract::run_config::{Placement, RunMode};
 use rt_core::exec::pm_qos::{self, PmQosReport};
 use rt_core::exec::rt_setup::Verdict;
 
-use super::doctor::{item, Item};
+use super::{item, Item};
 use crate::running::placement;
 
 /// `eha run`'s default plant priority (`--priority`); the controller runs one above.
