@@ -1,12 +1,15 @@
-//! The replay schedule of a two-process run (`schedule.json` in the run directory): every input that reached
-//! the logical timeline from outside it. With it `eha replay` re-executes both sides in one process and must
-//! reproduce the run's trace hash (DESIGN.md section 2, contract 3).
+//! The applied inputs of a two-process run: every input that reached the logical timeline from outside it,
+//! and the tick where it took effect (late commands, unanswered samples, the supervisor's latches and
+//! resets, delivered process faults). `eha run` writes them to `schedule.json` in the run directory (the
+//! file keeps that name, so run directories of every version read alike); with them `eha replay` re-executes
+//! both sides in one process and must reproduce the run's trace hash (DESIGN.md section 2, contract 3).
+//! Not to be confused with `rt_core::exec::schedule`, the release arithmetic of the loops.
 
 use serde::{Deserialize, Serialize};
 
 /// What a run's timeline took from the outside world.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Schedule {
+pub struct AppliedInputs {
     pub schema_version: u32,
     /// Ticks of the run.
     pub ticks: u64,
@@ -36,7 +39,7 @@ pub struct Schedule {
     pub delivered: Vec<super::guard::Delivered>,
 }
 
-impl Schedule {
+impl AppliedInputs {
     /// The interlock's inputs from outside the timeline, as the merged records showed them: where each
     /// process applied the supervisor's latch or a published reset (the scenario's own resets are part of
     /// the scenario, not listed), where the plant lost the supervisor.

@@ -76,7 +76,7 @@ pub struct SupervisorTrip {
     pub host_stall: bool,
 }
 
-/// A process fault the supervisor delivered (the schedule and the report list them).
+/// A process fault the supervisor delivered (the applied inputs and the report list them).
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Delivered {
     pub kind: String,

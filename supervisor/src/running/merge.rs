@@ -32,9 +32,9 @@ pub struct Merger {
     last_control_tick: Option<u64>,
     next_plant_tick: u64,
     counts: MergeCounts,
-    /// Ticks the controller skipped, in order (the replay schedule).
+    /// Ticks the controller skipped, in order (the applied inputs).
     pub skipped_ticks: Vec<u64>,
-    /// (tick, applied command tick) where the plant applied anything but u_{k-1} (the replay schedule).
+    /// (tick, applied command tick) where the plant applied anything but u_{k-1} (the applied inputs).
     pub applied_exceptions: Vec<(u64, i64)>,
     /// The first tick whose controller record carries a latched fault, and its code.
     pub controller_trip: Option<(u64, u16)>,

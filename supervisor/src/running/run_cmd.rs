@@ -24,10 +24,10 @@ use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::ipc::{cleanup_stale, Role, RunNode};
 use rt_core::shm_ring::{remove_stale, ring_dir, ring_path, RingReader};
 
+use super::applied_inputs::AppliedInputs;
 use super::guard::{Guard, CONTROL, PLANT};
 use super::merge::Merger;
 use super::relay::Relay;
-use super::schedule::Schedule;
 use crate::error::{CliError, CliResult};
 use crate::outputs::report::Counters;
 use crate::outputs::run_dir::create_run_dir;
@@ -702,25 +702,25 @@ pub fn run_with(
 
     let exit = children.exit_summary();
     let counts = merger.counts();
-    let mut schedule = Schedule {
+    let mut applied = AppliedInputs {
         schema_version: 2,
         ticks: timing.ticks,
         controller_skipped: std::mem::take(&mut merger.skipped_ticks),
         applied_exceptions: std::mem::take(&mut merger.applied_exceptions),
         delivered: guard.delivered.clone(),
-        ..Schedule::default()
+        ..AppliedInputs::default()
     };
-    schedule.take_interlock_from(&merger.seen, &l.scenario, timing.period_ns);
+    applied.take_interlock_from(&merger.seen, &l.scenario, timing.period_ns);
     write(
         "schedule.json",
-        &serde_json::to_string(&schedule).map_err(|e| CliError::infra(e.to_string()))?,
+        &serde_json::to_string(&applied).map_err(|e| CliError::infra(e.to_string()))?,
     )?;
 
     let trip = merger.controller_trip.and_then(|(tick, code)| {
         control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
     });
     // Late ticks: every tick the plant applied anything but u_{k-1}.
-    let late: Vec<u64> = schedule.applied_exceptions.iter().map(|e| e.0).collect();
+    let late: Vec<u64> = applied.applied_exceptions.iter().map(|e| e.0).collect();
     // The plant's divergence: its trip in the records (the tick), its status (the variable).
     let divergence = merger
         .seen

@@ -1,7 +1,7 @@
-//! `eha replay RUN_DIR`: re-executes both sides of a two-process run in one process with the run's recorded
-//! schedule (which command tick the plant applied at each tick, which samples the controller answered) and
-//! checks the trace hash (DESIGN.md section 2, contract 3). Prints "identical" with the hash, or the first
-//! differing tick and signal (exit 1).
+//! `eha replay RUN_DIR`: re-executes both sides of a two-process run in one process with the run's applied
+//! inputs (`schedule.json`: which command tick the plant applied at each tick, which samples the controller
+//! answered) and checks the trace hash (DESIGN.md section 2, contract 3). Prints "identical" with the hash,
+//! or the first differing tick and signal (exit 1).
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,7 @@ use super::sim::{tick_time_s, trace_schema, CONTROL_OFFSET, PLANT_OFFSET, ROW_LE
 use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
 use crate::outputs::hash::TraceHasher;
 use crate::outputs::records::RecordsReader;
-use crate::running::schedule::Schedule;
+use crate::running::applied_inputs::AppliedInputs;
 
 /// Arguments of `eha replay`.
 #[derive(Debug, clap::Args)]
@@ -60,7 +60,7 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         .map_err(|e| bad("params.plant.toml", e.to_string()))?;
     let ctrl_p = EhaParams::from_toml(&read(dir, "params.controller.toml")?)
         .map_err(|e| bad("params.controller.toml", e.to_string()))?;
-    let schedule: Schedule = serde_json::from_str(&read(dir, "schedule.json")?)
+    let schedule: AppliedInputs = serde_json::from_str(&read(dir, "schedule.json")?)
         .map_err(|e| bad("schedule.json", e.to_string()))?;
     let report: serde_json::Value = serde_json::from_str(&read(dir, "report.json")?)
         .map_err(|e| bad("report.json", e.to_string()))?;
@@ -69,7 +69,7 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         .ok_or_else(|| bad("report.json", "no trace_sha256".into()))?
         .to_string();
 
-    // No twins: the schedule says what the real faults and the real supervisor did.
+    // No twins: the applied inputs say what the real faults and the real supervisor did.
     let mut plant = PlantSide::new(&plant_p, &scenario, cfg.period_ns)
         .map_err(|e| bad("scenario.toml", e.to_string()))?
         .without_twins();
