@@ -1,4 +1,5 @@
-//! Studies: scenarios (loading, the built-in catalogue), and later sim, replay and campaigns.
+//! Studies: scenarios (loading, validation, the built-in catalogue), the in-process simulation (`eha sim`),
+//! its evaluation and interlock trips, injected and process faults, `eha replay`, and campaigns.
 
 pub mod campaign;
 pub mod evaluate;
