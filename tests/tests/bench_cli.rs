@@ -50,21 +50,51 @@ fn bad_arguments_exit_2_with_one_line_naming_the_flag() {
 }
 
 #[test]
-fn stress_ng_load_needs_stress_ng() {
-    let installed = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).any(|d| d.join("stress-ng").is_file()))
-        .unwrap_or(false);
-    if installed {
-        eprintln!("stress-ng is installed: the refusal is not testable here");
-        return;
-    }
+fn stress_ng_load_is_refused_where_stress_ng_is_not_on_path() {
+    // A PATH without stress-ng, whether or not this machine has it: the refusal is what is tested.
+    let empty = TempDir::new_in(&std::env::temp_dir(), "eha-no-stress-ng").unwrap();
     let out = run_with_timeout(
-        eha().args(["bench", "--load", "stress-ng", "--duration", "1s"]),
+        eha()
+            .env("PATH", empty.path())
+            .args(["bench", "--load", "stress-ng", "--duration", "1s"]),
         Duration::from_secs(30),
     );
     assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
     assert_eq!(out.stderr.lines().count(), 1, "{}", out.stderr);
     assert!(out.stderr.contains("--load stress-ng"), "{}", out.stderr);
+}
+
+#[test]
+fn stress_ng_load_runs_under_the_loop_part_and_is_described() {
+    assert!(
+        on_path("stress-ng"),
+        "stress-ng is not installed: this test runs `eha bench --load stress-ng` (.ci/run installs it: \
+         apt-get install stress-ng)"
+    );
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-stress").unwrap();
+    let dir = base.path().join("out");
+    let out = run_with_timeout(
+        eha()
+            .args([
+                "bench",
+                "--loop",
+                "--load",
+                "stress-ng",
+                "--duration",
+                "300ms",
+                "--slice",
+                "100ms",
+                "--json",
+                "--out",
+            ])
+            .arg(&dir),
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("--json prints one object");
+    assert_eq!(r["load"]["kind"], "stress-ng", "{}", r["load"]);
+    let what = r["load"]["what"].as_str().unwrap_or("");
+    assert!(what.starts_with("stress-ng --cpu "), "{}", r["load"]);
 }
 
 #[test]
@@ -158,17 +188,13 @@ fn hdrhistogram_jar() -> Option<std::path::PathBuf> {
 }
 
 /// HistogramLogProcessor reads our interval log: its percentile output for `tag` has the expected count.
-fn check_with_histogram_log_processor(hlog: &Path, tag: &str, count: u64) {
-    let Some(jar) = hdrhistogram_jar() else {
-        eprintln!("HistogramLogProcessor not installed (libhdrhistogram-java): skipped");
-        return;
-    };
+fn check_with_histogram_log_processor(jar: &Path, hlog: &Path, tag: &str, count: u64) {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-hlp").unwrap();
     let outp = base.path().join("out");
     let f = run_with_timeout(
         Command::new("java")
             .arg("-cp")
-            .arg(&jar)
+            .arg(jar)
             .arg("org.HdrHistogram.HistogramLogProcessor")
             .arg("-i")
             .arg(hlog)
@@ -264,22 +290,64 @@ fn loop_part_writes_files_and_ratios_from_its_own_numbers() {
         &[("bare", wakes), ("executor", wakes)],
         &[wakes, wakes],
     );
-    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "bare", wakes);
-    check_with_histogram_log_processor(&dir.join("loop/latency.hlog"), "executor", wakes);
 }
 
-/// cyclictest on PATH (rt-tests), as `eha bench` looks for it.
-fn cyclictest_installed() -> bool {
+#[test]
+#[ignore = "needs HistogramLogProcessor (libhdrhistogram-java and a java runtime), which .ci/run does not \
+            install; run with --ignored where they are"]
+fn interval_logs_read_in_histogram_log_processor() {
+    let jar = hdrhistogram_jar().expect(
+        "HistogramLogProcessor is not installed: apt-get install libhdrhistogram-java default-jre-headless",
+    );
+    let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-hlog").unwrap();
+    let dir = base.path().join("out");
+    let out = run_with_timeout(
+        eha()
+            .args([
+                "bench",
+                "--loop",
+                "--e2e",
+                "--duration",
+                "300ms",
+                "--slice",
+                "100ms",
+                "--json",
+                "--out",
+            ])
+            .arg(&dir),
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    let report: serde_json::Value =
+        serde_json::from_str(&out.stdout).expect("--json prints one object");
+    for arm in report["parts"]["loop"]["arms"].as_array().unwrap() {
+        let tag = arm["name"].as_str().unwrap();
+        let wakes = count(&arm["wake_latency"]);
+        check_with_histogram_log_processor(&jar, &dir.join("loop/latency.hlog"), tag, wakes);
+    }
+    let round_trip = &report["parts"]["e2e"]["figures"][0];
+    assert_eq!(round_trip["name"], "plant.round_trip");
+    check_with_histogram_log_processor(
+        &jar,
+        &dir.join("e2e/latency.hlog"),
+        "plant.round_trip",
+        count(&round_trip["summary"]),
+    );
+}
+
+/// `name` on PATH, as `eha bench` looks for cyclictest and stress-ng.
+fn on_path(name: &str) -> bool {
     std::env::var_os("PATH")
-        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("cyclictest").is_file()))
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(name).is_file()))
 }
 
 #[test]
 fn loop_part_runs_cyclictest_alternately_and_reports_its_slices_and_ratios() {
-    if !cyclictest_installed() {
-        eprintln!("cyclictest not installed (rt-tests): nothing to check here");
-        return;
-    }
+    assert!(
+        on_path("cyclictest"),
+        "cyclictest is not installed: this test runs it beside the loops (.ci/run installs it: apt-get \
+         install rt-tests)"
+    );
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-ct").unwrap();
     let dir = base.path().join("out");
     let out = run_with_timeout(
@@ -519,11 +587,6 @@ fn short_suite_writes_every_part_and_ratios_from_its_own_numbers() {
         .map(|c| c.1)
         .collect();
     check_part_files(&dir.join("e2e"), &counts, &columns);
-    check_with_histogram_log_processor(
-        &dir.join("e2e/latency.hlog"),
-        "plant.round_trip",
-        counts[0].1,
-    );
     let summary = std::fs::read_to_string(dir.join("summary.txt")).unwrap();
     assert!(summary.contains("machine: "), "{summary}");
 }

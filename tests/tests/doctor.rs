@@ -227,17 +227,18 @@ fn others_can_reach(dir: &Path) -> bool {
 
 #[test]
 fn doctor_as_nobody_reports_sched_fifo_unavailable_and_exits_0() {
-    if !is_root() {
-        println!(
-            "skipped: running as nobody needs root (setpriv); this test runs as uid {}",
-            unsafe { libc::geteuid() }
-        );
-        return;
-    }
-    if !Path::new("/usr/bin/setpriv").exists() && !Path::new("/bin/setpriv").exists() {
-        println!("skipped: setpriv (util-linux) is not installed");
-        return;
-    }
+    assert!(
+        is_root(),
+        "running the doctor as nobody (setpriv) needs root, and this test runs as uid {}: run the tests \
+         as root, as .ci/run does",
+        // SAFETY: geteuid has no preconditions.
+        unsafe { libc::geteuid() }
+    );
+    assert!(
+        Path::new("/usr/bin/setpriv").exists() || Path::new("/bin/setpriv").exists(),
+        "setpriv is not installed (util-linux, essential on Debian): this test runs the doctor as nobody \
+         through it"
+    );
     // A copy of eha where nobody may read and execute it: the build tree may be closed to other users.
     let tmp = std::env::temp_dir();
     let base = if others_can_reach(&tmp) {

@@ -1,6 +1,6 @@
 //! `eha top` against a running `eha run`: the text frame of `--once`, then the live view in a detached tmux
 //! session of fixed size: it renders the expected labels, updates (two captures show an advancing tick),
-//! and `q` exits 0. Skipped, with a message, only where tmux is not installed.
+//! and `q` exits 0. Needs tmux (`.ci/run` installs it); without it the test fails, naming it.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -139,10 +139,11 @@ fn top_attaches_renders_updates_and_quits_with_q() {
     }
     assert!(header_tick(&once.stdout).is_some(), "{}", once.stdout);
 
-    if !tmux_installed() {
-        eprintln!("SKIPPED the live-view part: tmux is not installed (apt-get install tmux)");
-        return;
-    }
+    assert!(
+        tmux_installed(),
+        "tmux is not installed: the live-view part of this test drives `eha top` in a tmux session \
+         (.ci/run installs it: apt-get install tmux)"
+    );
     let tmux = Tmux {
         socket: format!("eha-top-{}", unique_run_id()),
     };
