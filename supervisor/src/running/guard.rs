@@ -4,17 +4,66 @@
 //! (scenario times, and the automatic re-arm of a soak).
 //!
 //! Its decisions are [`decide`]: a pure function of what one look at the children found, so a test can
-//! enumerate them. Times are CLOCK_MONOTONIC ns; the supervisor's notion of "tick now" is the plant's
+//! enumerate them. The children's heartbeats are watched by [`HeartbeatWatch`], the supervisor's one watch
+//! of them: the interlock's deadline here in real time, and `eha run`'s hang check in lockstep, read it. Times are CLOCK_MONOTONIC ns; the supervisor's notion of "tick now" is the plant's
 //! timeline: anchor + k T + the stalls the plant re-anchored over (from its status).
 
 use rt_core::contract::interlock::{InterlockPolicy, Latch, OverrunMonitor, Trip};
-use rt_core::contract::payloads::{InterlockLayer, InterlockReason, InterlockV1, StatusV3};
+use rt_core::contract::payloads::{
+    InterlockLayer, InterlockReason, InterlockV1, ProcessState, StatusV3,
+};
 use rt_core::contract::process_faults::{PlannedFault, ProcessFaultKind, ProcessFaultPlan};
 
 /// The two children, as indices.
 pub const PLANT: usize = 0;
 pub const CONTROL: usize = 1;
+/// The children's names, by index.
+pub const CHILD_NAMES: [&str; 2] = ["plant", "control"];
 const ROLE: [u32; 2] = [1, 2];
+
+/// The supervisor's watch of the two children's heartbeats: for each, the heartbeat of its newest status,
+/// when that last moved (CLOCK_MONOTONIC ns), and whether its newest status said it finished (Exited or
+/// Fault).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct HeartbeatWatch {
+    heartbeat: [u64; 2],
+    seen_ns: [u64; 2],
+    finished: [bool; 2],
+}
+
+impl HeartbeatWatch {
+    /// Takes child `c`'s newest status at `now_ns`; true when its heartbeat moved.
+    pub fn observe(&mut self, c: usize, s: &StatusV3, now_ns: u64) -> bool {
+        self.finished[c] =
+            s.state == ProcessState::Exited.as_u32() || s.state == ProcessState::Fault.as_u32();
+        if s.heartbeat == self.heartbeat[c] {
+            return false;
+        }
+        self.heartbeat[c] = s.heartbeat;
+        self.seen_ns[c] = now_ns;
+        true
+    }
+
+    /// Holds nothing against either child before `now_ns` (the start, or a stall of the supervisor itself).
+    pub fn excuse(&mut self, now_ns: u64) {
+        self.seen_ns = [now_ns; 2];
+    }
+
+    /// How long child `c`'s heartbeat has not moved at `now_ns`.
+    pub fn silent_ns(&self, c: usize, now_ns: u64) -> u64 {
+        now_ns.saturating_sub(self.seen_ns[c])
+    }
+
+    /// Child `c`'s newest heartbeat.
+    pub fn heartbeat(&self, c: usize) -> u64 {
+        self.heartbeat[c]
+    }
+
+    /// Whether each child's newest status said it finished (plant, control).
+    pub fn finished(&self) -> [bool; 2] {
+        self.finished
+    }
+}
 
 /// What the supervisor knows about one child at one look.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -106,8 +155,7 @@ pub struct Guard {
     latch: Latch,
     latched_at_ns: u64,
     monitors: [OverrunMonitor; 2],
-    heartbeat: [u64; 2],
-    seen_ns: [u64; 2],
+    beats: HeartbeatWatch,
     reported_trip: [u64; 2],
     last_stalls: u64,
     stall_seen_ns: u64,
@@ -172,8 +220,7 @@ impl Guard {
                 OverrunMonitor::new(policy, period_ns),
                 OverrunMonitor::new(policy, period_ns),
             ],
-            heartbeat: [0; 2],
-            seen_ns: [0; 2],
+            beats: HeartbeatWatch::default(),
             reported_trip: [0; 2],
             last_stalls: 0,
             stall_seen_ns: 0,
@@ -196,7 +243,7 @@ impl Guard {
     /// The run starts: tick 0 is released at `anchor_ns`.
     pub fn start(&mut self, anchor_ns: u64) {
         self.anchor_ns = anchor_ns;
-        self.seen_ns = [anchor_ns; 2];
+        self.beats.excuse(anchor_ns);
         self.prev_look_ns = anchor_ns;
     }
 
@@ -266,21 +313,31 @@ impl Guard {
         }
     }
 
-    /// One look (about every millisecond): the children's statuses (`None` before the first) and exits.
-    /// Returns true when the interlock latched now.
-    pub fn look(
-        &mut self,
-        now_ns: u64,
-        status: [Option<&StatusV3>; 2],
-        exited_early: [bool; 2],
-        finished: [bool; 2],
-    ) -> bool {
+    /// The heartbeat watch: what [`Guard::look`] (real time) or [`Guard::observe`] (lockstep) saw.
+    pub fn heartbeats(&self) -> &HeartbeatWatch {
+        &self.beats
+    }
+
+    /// Takes the children's newest statuses (`None` before the first) into the heartbeat watch without
+    /// judging them: lockstep, where this layer's wall-clock deadlines are off and `eha run` reads the watch
+    /// for hung children. A real-time look observes them itself.
+    pub fn observe(&mut self, now_ns: u64, status: [Option<&StatusV3>; 2]) {
+        for (c, s) in status.into_iter().enumerate() {
+            if let Some(s) = s {
+                self.beats.observe(c, s, now_ns);
+            }
+        }
+    }
+
+    /// One look (about every millisecond): the children's statuses (`None` before the first) and whether
+    /// each has exited (waitpid). Returns true when the interlock latched now.
+    pub fn look(&mut self, now_ns: u64, status: [Option<&StatusV3>; 2], exited: [bool; 2]) -> bool {
         // A look much later than planned: the supervisor itself was stalled (so was everyone, most likely).
         // Heartbeats are not held against the children for that time.
         let gap = now_ns.saturating_sub(self.prev_look_ns);
         self.prev_look_ns = now_ns;
         if gap > 5_000_000 {
-            self.seen_ns = [now_ns; 2];
+            self.beats.excuse(now_ns);
         }
         let plant = status[PLANT].copied().unwrap_or_default();
         if plant.stalls != self.last_stalls {
@@ -291,18 +348,19 @@ impl Guard {
         let deadline = u64::from(self.policy.heartbeat_deadline_ms) * 1_000_000;
         let mut latched_now = false;
         for c in [PLANT, CONTROL] {
-            let mut v = ChildView {
-                exited_early: exited_early[c],
-                finished: finished[c],
-                ..ChildView::default()
-            };
             if let Some(s) = status[c] {
-                if s.heartbeat != self.heartbeat[c] {
-                    self.heartbeat[c] = s.heartbeat;
-                    self.seen_ns[c] = now_ns;
+                if self.beats.observe(c, s, now_ns) {
                     let hb = (c, InterlockReason::HeartbeatMissed.as_u32());
                     self.recorded.retain(|&r| r != hb);
                 }
+            }
+            let finished = self.beats.finished()[c];
+            let mut v = ChildView {
+                exited_early: exited[c] && !finished,
+                finished,
+                ..ChildView::default()
+            };
+            if let Some(s) = status[c] {
                 let k = s.tick;
                 v.overruns = self.monitors[c]
                     .observe(k, s.overruns, s.miss_run)
@@ -320,7 +378,7 @@ impl Guard {
                     self.recorded.retain(|&r| r != pf);
                 }
             }
-            v.heartbeat_late = now_ns.saturating_sub(self.seen_ns[c]) > deadline;
+            v.heartbeat_late = self.beats.silent_ns(c, now_ns) > deadline;
             let Some(reason) = decide(&v) else { continue };
             // Every detection is recorded once per cause (a death once, a silence once until the heartbeat
             // moves again, a reported latch once per trip tick); only the first latches the interlock.
@@ -451,6 +509,62 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_heartbeat_watch_counts_silence_from_the_last_move_or_excuse() {
+        let mut w = HeartbeatWatch::default();
+        w.excuse(100);
+        assert_eq!(w.silent_ns(PLANT, 150), 50);
+        // A first status moves the heartbeat from 0; the same heartbeat again does not.
+        assert!(w.observe(PLANT, &status(0, 1), 200));
+        assert!(!w.observe(PLANT, &status(1, 1), 300));
+        assert_eq!(w.silent_ns(PLANT, 350), 150);
+        assert_eq!(w.heartbeat(PLANT), 1);
+        // The other child is untouched by the plant's statuses.
+        assert_eq!(w.silent_ns(CONTROL, 350), 250);
+        // An excuse restarts both.
+        w.excuse(400);
+        assert_eq!(w.silent_ns(PLANT, 450), 50);
+        assert_eq!(w.silent_ns(CONTROL, 450), 50);
+        // Finished follows the newest status's state, heartbeat moved or not.
+        let exited = StatusV3 {
+            heartbeat: 1,
+            state: ProcessState::Exited.as_u32(),
+            ..StatusV3::default()
+        };
+        assert!(!w.observe(PLANT, &exited, 500));
+        assert_eq!(w.finished(), [true, false]);
+        let fault = StatusV3 {
+            heartbeat: 9,
+            state: ProcessState::Fault.as_u32(),
+            ..StatusV3::default()
+        };
+        assert!(w.observe(CONTROL, &fault, 600));
+        assert_eq!(w.finished(), [true, true]);
+        assert!(!w.observe(PLANT, &status(2, 1), 700));
+        assert_eq!(w.finished(), [false, true]);
+    }
+
+    #[test]
+    fn a_finished_child_that_exits_is_not_a_cause() {
+        let mut g = Guard::new(
+            &InterlockPolicy::default(),
+            &ProcessFaultPlan::default(),
+            100_000,
+        );
+        g.start(0);
+        let done = StatusV3 {
+            heartbeat: 1,
+            state: ProcessState::Exited.as_u32(),
+            ..StatusV3::default()
+        };
+        let running = status(0, 1);
+        assert!(!g.look(1_000_000, [Some(&done), Some(&running)], [true, false]));
+        assert!(g.trips.is_empty());
+        assert!(g.look(2_000_000, [Some(&done), Some(&running)], [true, true]));
+        assert_eq!(g.trips[0].trip.reason, InterlockReason::ChildExited);
+        assert_eq!(g.trips[0].child, CONTROL);
+    }
+
     fn status(tick: u64, heartbeat: u64) -> StatusV3 {
         StatusV3 {
             tick,
@@ -479,7 +593,7 @@ mod tests {
             } else {
                 status(50, 6)
             };
-            if g.look(i * ms, [Some(&p), Some(&c)], [false; 2], [false; 2]) {
+            if g.look(i * ms, [Some(&p), Some(&c)], [false; 2]) {
                 assert!(latched_at.is_none());
                 latched_at = Some(i);
             }
@@ -493,7 +607,7 @@ mod tests {
         // The scenario reset at 1 s clears it (no reset_seq: the processes reset themselves).
         let _ = p;
         let p = status(10_000, 100);
-        g.look(1000 * ms + 1, [Some(&p), Some(&p)], [false; 2], [false; 2]);
+        g.look(1000 * ms + 1, [Some(&p), Some(&p)], [false; 2]);
         assert_eq!(g.word.latched, 0);
         assert_eq!(g.word.reset_seq, 0);
     }
@@ -533,9 +647,9 @@ mod tests {
         let mut g = Guard::new(&policy, &ProcessFaultPlan::default(), 100_000);
         g.start(0);
         let s = status(0, 1);
-        assert!(!g.look(1_000_000, [Some(&s), Some(&s)], [false; 2], [false; 2]));
+        assert!(!g.look(1_000_000, [Some(&s), Some(&s)], [false; 2]));
         // The supervisor's next look comes 50 ms later (it was frozen with everyone): no trip.
-        assert!(!g.look(51_000_000, [Some(&s), Some(&s)], [false; 2], [false; 2]));
+        assert!(!g.look(51_000_000, [Some(&s), Some(&s)], [false; 2]));
         assert!(g.trips.is_empty());
     }
 
@@ -549,11 +663,11 @@ mod tests {
         let mut g = Guard::new(&policy, &ProcessFaultPlan::default(), 100_000);
         g.start(0);
         let s = status(0, 1);
-        assert!(g.look(1_000_000, [Some(&s), Some(&s)], [false, true], [false; 2]));
+        assert!(g.look(1_000_000, [Some(&s), Some(&s)], [false, true]));
         assert_eq!(g.trips[0].trip.reason, InterlockReason::ChildExited);
-        g.look(3_000_000, [Some(&s), Some(&s)], [false, false], [false; 2]);
+        g.look(3_000_000, [Some(&s), Some(&s)], [false, false]);
         assert_eq!(g.word.latched, 1);
-        g.look(7_000_000, [Some(&s), Some(&s)], [false, false], [false; 2]);
+        g.look(7_000_000, [Some(&s), Some(&s)], [false, false]);
         assert_eq!(g.word.latched, 0);
         assert_eq!(g.word.reset_seq, 1);
     }

@@ -3,10 +3,13 @@
 //! the processes, the applied inputs `eha replay` reads, and `eha clean`.
 
 pub mod applied_inputs;
+pub mod children;
 pub mod clean;
 pub mod guard;
 pub mod merge;
 pub mod placement;
 pub mod relay;
 pub mod run_cmd;
+pub mod run_report;
 pub mod soak;
+pub mod supervise;
