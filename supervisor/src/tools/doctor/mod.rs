@@ -173,7 +173,7 @@ fn tally(items: &[Item]) -> Tally {
     t
 }
 
-/// An item.
+/// One checked item, as the items of every part build it.
 fn item(name: &'static str, verdict: Verdict, value: String, note: Option<String>) -> Item {
     Item {
         name,
