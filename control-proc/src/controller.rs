@@ -52,7 +52,7 @@ pub enum ControllerError {
     #[error("operating point: {0} must be a finite number")]
     OperatingPoint(&'static str),
     #[error("scenario: {0}")]
-    Faults(String),
+    Faults(rt_core::contract::process_faults::PlanError),
 }
 
 /// The cascade controller with all its state.

@@ -205,8 +205,11 @@ struct PlantInterlock {
 impl PlantInterlock {
     fn new(scenario: &Scenario, period_ns: u64, ticks: u64) -> Result<PlantInterlock, SideError> {
         let policy = scenario.interlock.clone();
-        let plan = ProcessFaultPlan::from_scenario(scenario, period_ns)
-            .map_err(|message| SideError::Fault { index: 0, message })?;
+        let plan =
+            ProcessFaultPlan::from_scenario(scenario, period_ns).map_err(|e| SideError::Fault {
+                index: e.index,
+                message: e.source.to_string(),
+            })?;
         let twin_external = plan
             .supervisor_twin(&policy, period_ns, ticks)
             .iter()

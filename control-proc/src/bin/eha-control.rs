@@ -68,7 +68,7 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let parent_alive = process::install_stop_signals();
-    let cfg = process::load_config("eha-control")?;
+    let cfg = process::load_config("eha-control").map_err(|e| e.to_string())?;
     if !parent_alive {
         return Err("the supervisor is already gone".into());
     }
@@ -108,7 +108,10 @@ fn run() -> Result<(), String> {
 
     ports.connect(cfg.start_timeout_ns).map_err(e)?;
     ports.status.publish(ProcessState::Ready, 0).map_err(e)?;
-    let anchor = ports.status.wait_for_start(cfg.start_timeout_ns)?;
+    let anchor = ports
+        .status
+        .wait_for_start(cfg.start_timeout_ns)
+        .map_err(|e| e.to_string())?;
     let outcome = match cfg.mode {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports).map(|()| End::Finished),
@@ -298,10 +301,14 @@ impl Ports {
 }
 
 fn build_controller(cfg: &RunConfig) -> Result<ControlSide, String> {
-    let params = EhaParams::from_toml(&process::read_file(&cfg.controller_params_file)?)
-        .map_err(|e| format!("{}: {e}", cfg.controller_params_file))?;
-    let scenario = Scenario::from_resolved_toml(&process::read_file(&cfg.scenario_file)?)
-        .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
+    let params = EhaParams::from_toml(
+        &process::read_file(&cfg.controller_params_file).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("{}: {e}", cfg.controller_params_file))?;
+    let scenario = Scenario::from_resolved_toml(
+        &process::read_file(&cfg.scenario_file).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
     let t = cfg
         .trim
         .values()
@@ -562,7 +569,10 @@ fn run_realtime(
     s.exec_ns_max = follower.exec_hist().summary().max_ns;
     let length =
         std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
-    ports.status.write_alloc_counts(&cfg.run_dir, "control")?;
+    ports
+        .status
+        .write_alloc_counts(&cfg.run_dir, "control")
+        .map_err(|e| e.to_string())?;
     process::write_loop_histograms(
         &cfg.run_dir,
         "control",
@@ -573,7 +583,8 @@ fn run_realtime(
             ("exec", follower.exec_hist()),
             ("sample_age", follower.age_hist()),
         ],
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(end)
 }
 

@@ -50,7 +50,7 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let parent_alive = process::install_stop_signals();
-    let cfg = process::load_config("eha-plant")?;
+    let cfg = process::load_config("eha-plant").map_err(|e| e.to_string())?;
     if !parent_alive {
         return Err("the supervisor is already gone".into());
     }
@@ -84,7 +84,10 @@ fn run() -> Result<(), String> {
 
     ports.connect(cfg.start_timeout_ns).map_err(e)?;
     ports.status.publish(ProcessState::Ready, 0).map_err(e)?;
-    let anchor = ports.status.wait_for_start(cfg.start_timeout_ns)?;
+    let anchor = ports
+        .status
+        .wait_for_start(cfg.start_timeout_ns)
+        .map_err(|e| e.to_string())?;
     let outcome = match cfg.mode {
         RunMode::Realtime => run_realtime(&cfg, &mut side, &mut ports, anchor),
         RunMode::Lockstep => run_lockstep(&cfg, &mut side, &mut ports),
@@ -141,10 +144,14 @@ impl Ports {
 }
 
 fn build_plant(cfg: &RunConfig) -> Result<PlantSide, String> {
-    let params = EhaParams::from_toml(&process::read_file(&cfg.plant_params_file)?)
-        .map_err(|e| format!("{}: {e}", cfg.plant_params_file))?;
-    let scenario = Scenario::from_resolved_toml(&process::read_file(&cfg.scenario_file)?)
-        .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
+    let params = EhaParams::from_toml(
+        &process::read_file(&cfg.plant_params_file).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("{}: {e}", cfg.plant_params_file))?;
+    let scenario = Scenario::from_resolved_toml(
+        &process::read_file(&cfg.scenario_file).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("{}: {e}", cfg.scenario_file))?;
     let side = PlantSide::new(&params, &scenario, cfg.period_ns).map_err(|e| e.to_string())?;
     // Real time: the real faults and the real supervisor act; lockstep applies their logical twins.
     Ok(match cfg.mode {
@@ -352,7 +359,10 @@ fn run_realtime(
     ports.status.msg.exec_ns_max = exec.exec_hist().summary().max_ns;
     let length =
         std::time::Duration::from_nanos(MonotonicClock.now_ns().saturating_sub(start_mono));
-    ports.status.write_alloc_counts(&cfg.run_dir, "plant")?;
+    ports
+        .status
+        .write_alloc_counts(&cfg.run_dir, "plant")
+        .map_err(|e| e.to_string())?;
     process::write_loop_histograms(
         &cfg.run_dir,
         "plant",
@@ -365,6 +375,7 @@ fn run_realtime(
             ("round_trip", &round_trip),
         ],
     )
+    .map_err(|e| e.to_string())
 }
 
 /// A reset of the interlock published by the supervisor.

@@ -65,16 +65,19 @@ pub enum LossChannel {
 }
 
 impl ProcessFaultKind {
-    /// The magnitude's valid range, as a message, or None when it is accepted.
-    pub fn check_magnitude(self, m: f64) -> Result<(), String> {
-        let int_in = |lo: f64, hi: f64, what: &str| {
+    /// Whether `m` is a valid magnitude of this kind; the error names the valid range.
+    pub fn check_magnitude(self, m: f64) -> Result<(), MagnitudeError> {
+        let int_in = |lo: f64, hi: f64, what: &'static str| {
             if m.is_finite() && m.fract() == 0.0 && (lo..=hi).contains(&m) {
                 Ok(())
             } else {
-                Err(format!(
-                    "{m} is out of range for {} (valid: an integer {lo} to {hi}, {what})",
-                    self.name()
-                ))
+                Err(MagnitudeError::NotAnIntegerIn {
+                    value: m,
+                    kind: self.name(),
+                    lo,
+                    hi,
+                    what,
+                })
             }
         };
         match self {
@@ -82,9 +85,7 @@ impl ProcessFaultKind {
             ProcessFaultKind::SampleLoss => int_in(1.0, 2.0, "channel: 1 = sensors, 2 = commands"),
             ProcessFaultKind::SampleDelay => int_in(1.0, 100.0, "delay in ticks"),
             _ if m.is_finite() => Ok(()),
-            _ => Err(format!(
-                "{m} is not a finite number (valid: any finite number, ignored)"
-            )),
+            _ => Err(MagnitudeError::NotFinite { value: m }),
         }
     }
 
@@ -138,6 +139,31 @@ pub struct LogicalSupervisorEvent {
     pub trip_tick: u64,
 }
 
+/// Why a process fault's magnitude was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MagnitudeError {
+    /// A kind whose magnitude is an integer in `lo ..= hi`.
+    #[error("{value} is out of range for {kind} (valid: an integer {lo} to {hi}, {what})")]
+    NotAnIntegerIn {
+        value: f64,
+        kind: &'static str,
+        lo: f64,
+        hi: f64,
+        what: &'static str,
+    },
+    /// A kind that ignores its magnitude (which must still be a finite number).
+    #[error("{value} is not a finite number (valid: any finite number, ignored)")]
+    NotFinite { value: f64 },
+}
+
+/// Why a scenario's process faults could not be planned: the fault (by its index in `faults`) and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("faults[{index}]: {source}")]
+pub struct PlanError {
+    pub index: usize,
+    pub source: MagnitudeError,
+}
+
 /// The scenario's process faults, queried by tick. No allocation after construction: the real-time loops
 /// ask it every tick.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -151,14 +177,14 @@ pub const SUPERVISOR_LOOP_MS: u32 = 1;
 impl ProcessFaultPlan {
     /// The process faults of `s` (plant faults are the plant's business and skipped). Unknown kinds are
     /// skipped too: the scenario was validated against every known kind before.
-    pub fn from_scenario(s: &Scenario, period_ns: u64) -> Result<ProcessFaultPlan, String> {
+    pub fn from_scenario(s: &Scenario, period_ns: u64) -> Result<ProcessFaultPlan, PlanError> {
         let mut faults = Vec::new();
         for (i, f) in s.faults.iter().enumerate() {
             let Some(kind) = ProcessFaultKind::from_name(&f.kind) else {
                 continue;
             };
             kind.check_magnitude(f.magnitude)
-                .map_err(|e| format!("faults[{i}]: {e}"))?;
+                .map_err(|source| PlanError { index: i, source })?;
             let tick = tick_of(f.t_s, period_ns);
             let span = match f.duration_s {
                 Some(d) => Some(tick_of(d, period_ns).max(1)),

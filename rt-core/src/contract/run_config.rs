@@ -95,10 +95,15 @@ impl RunConfig {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).unwrap_or_default()
     }
-    pub fn from_toml(text: &str) -> Result<RunConfig, String> {
-        toml::from_str(text).map_err(|e| e.message().replace('\n', " "))
+    pub fn from_toml(text: &str) -> Result<RunConfig, RunConfigError> {
+        toml::from_str(text).map_err(RunConfigError)
     }
 }
+
+/// Why a `run.toml` was refused: the TOML parser's message, on one line.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", .0.message().replace('\n', " "))]
+pub struct RunConfigError(#[source] toml::de::Error);
 
 #[cfg(test)]
 mod tests {

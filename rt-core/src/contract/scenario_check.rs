@@ -467,7 +467,7 @@ impl Scenario {
             }
             f.num(&at("magnitude"), x.magnitude)?;
             let own = match ProcessFaultKind::from_name(&x.kind) {
-                Some(k) => Some(k.check_magnitude(x.magnitude)),
+                Some(k) => Some(k.check_magnitude(x.magnitude).map_err(|e| e.to_string())),
                 None => (f.lim.plant_magnitude)(&x.kind, x.magnitude),
             };
             if let Some(Err(why)) = own {

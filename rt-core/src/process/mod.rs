@@ -3,10 +3,13 @@
 //!
 //! - [`watch`]: the processes' watch of the supervisor, one [`WatchDecision`] per look.
 //! - [`status`]: the status a process publishes, its record ring and its allocation counts ([`StatusOut`]).
+//! - [`error`]: why the code around the loop failed ([`ProcessError`]).
 
+pub mod error;
 pub mod status;
 pub mod watch;
 
+pub use error::ProcessError;
 pub use status::StatusOut;
 pub use watch::{SupervisorWatch, WatchDecision};
 
@@ -63,33 +66,48 @@ pub fn stop_requested() -> bool {
 }
 
 /// Reads `--config FILE` from the arguments and loads it. Errors are one line.
-pub fn load_config(program: &str) -> Result<RunConfig, String> {
+pub fn load_config(program: &str) -> Result<RunConfig, ProcessError> {
     let mut args = std::env::args().skip(1);
     let mut path = None;
     while let Some(a) = args.next() {
         match a.as_str() {
             "--config" => path = args.next(),
             "--help" | "-h" => {
-                return Err(format!(
-                "usage: {program} --config RUN.toml (started by `eha run`, which writes the file)"
-            ))
+                return Err(ProcessError::Usage {
+                    program: program.to_string(),
+                })
             }
             other => {
-                return Err(format!(
-                    "unknown argument '{other}' (usage: {program} --config RUN.toml)"
-                ))
+                return Err(ProcessError::UnknownArgument {
+                    program: program.to_string(),
+                    arg: other.to_string(),
+                })
             }
         }
     }
-    let path = path
-        .ok_or_else(|| format!("missing --config RUN.toml (usage: {program} --config RUN.toml)"))?;
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{path}: {e}"))?;
-    RunConfig::from_toml(&text).map_err(|e| format!("{path}: {e}"))
+    let path = path.ok_or_else(|| ProcessError::MissingConfig {
+        program: program.to_string(),
+    })?;
+    let text = read_file(&path)?;
+    RunConfig::from_toml(&text).map_err(|source| ProcessError::RunConfig {
+        path: path.into(),
+        source,
+    })
 }
 
 /// Reads a file the supervisor wrote, naming it in the error.
-pub fn read_file(path: &str) -> Result<String, String> {
-    std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))
+pub fn read_file(path: &str) -> Result<String, ProcessError> {
+    std::fs::read_to_string(path).map_err(|e| ProcessError::file(path, e))
+}
+
+/// The summaries of `<who>.histograms.json`, one member per histogram in the loop's order, each
+/// [`latency::summary::Summary`] with a mean of 0 where it is not finite (an empty histogram).
+struct HistogramSummaries(Vec<(String, latency::summary::Summary)>);
+
+impl serde::Serialize for HistogramSummaries {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(self.0.iter().map(|(name, summary)| (name, summary)))
+    }
 }
 
 /// At exit, outside the loop: the loop's histograms (wake-up latency, execution time, sample age, round
@@ -102,11 +120,11 @@ pub fn write_loop_histograms(
     start: std::time::SystemTime,
     length: std::time::Duration,
     hists: &[(&str, &latency::LatencyHist)],
-) -> Result<(), String> {
+) -> Result<(), ProcessError> {
     use latency::export::{cyclictest, interval_log::IntervalLogWriter, percentiles};
     let dir = std::path::Path::new(dir);
-    let err = |p: &std::path::Path, e: std::io::Error| format!("{}: {e}", p.display());
-    let mut summaries = Vec::new();
+    let err = |p: &std::path::Path, e: std::io::Error| ProcessError::file(p, e);
+    let mut summaries = HistogramSummaries(Vec::with_capacity(hists.len()));
     let log_path = dir.join(format!("{who}.hlog"));
     let log_file = std::fs::File::create(&log_path).map_err(|e| err(&log_path, e))?;
     let mut log = IntervalLogWriter::new(std::io::BufWriter::new(log_file), start)
@@ -119,11 +137,14 @@ pub fn write_loop_histograms(
         log.write_interval(name, std::time::Duration::ZERO, length, h)
             .map_err(|e| err(&log_path, e))?;
         let s = h.summary();
-        summaries.push(format!(
-            "\"{name}\":{{\"count\":{},\"missed\":{},\"clamped\":{},\"min_ns\":{},\"p50_ns\":{},\"p90_ns\":{},\"p99_ns\":{},\"p999_ns\":{},\"p9999_ns\":{},\"max_ns\":{},\"mean_ns\":{}}}",
-            s.count, s.missed, s.clamped, s.min_ns, s.p50_ns, s.p90_ns, s.p99_ns, s.p999_ns, s.p9999_ns, s.max_ns,
-            if s.mean_ns.is_finite() { s.mean_ns } else { 0.0 }
-        ));
+        let mean_ns = if s.mean_ns.is_finite() {
+            s.mean_ns
+        } else {
+            0.0
+        };
+        summaries
+            .0
+            .push((name.to_string(), latency::summary::Summary { mean_ns, ..s }));
     }
     log.flush().map_err(|e| err(&log_path, e))?;
     let hist_path = dir.join(format!("{who}.histogram.txt"));
@@ -132,8 +153,11 @@ pub fn write_loop_histograms(
     cyclictest::write_cyclictest_hist(&cols, 10_000, &mut buf).map_err(|e| err(&hist_path, e))?;
     std::fs::write(&hist_path, buf).map_err(|e| err(&hist_path, e))?;
     let json_path = dir.join(format!("{who}.histograms.json"));
-    std::fs::write(&json_path, format!("{{{}}}", summaries.join(",")))
-        .map_err(|e| err(&json_path, e))
+    let text = serde_json::to_string(&summaries).map_err(|source| ProcessError::Json {
+        path: json_path.clone(),
+        source,
+    })?;
+    std::fs::write(&json_path, text).map_err(|e| err(&json_path, e))
 }
 
 /// The PM QoS request of this process, held from [`setup_thread`] until the process ends (never dropped: the
@@ -186,7 +210,7 @@ pub fn setup_thread(
 pub fn wait_for_start(
     interlock: &mut crate::ipc::Subscriber<crate::contract::payloads::InterlockV1>,
     timeout_ns: u64,
-) -> Result<u64, String> {
+) -> Result<u64, ProcessError> {
     use crate::contract::payloads::SupervisorCommand;
     let policy = crate::ipc::WaitPolicy::sleeping(200_000, timeout_ns);
     let (got, _) = crate::ipc::wait::wait_with(&policy, || {
@@ -203,11 +227,8 @@ pub fn wait_for_start(
     });
     match got {
         Some(Some(anchor)) => Ok(anchor),
-        Some(None) => Err("stopped before the start".into()),
-        None => Err(format!(
-            "no start from the supervisor within {} ms",
-            timeout_ns / 1_000_000
-        )),
+        Some(None) => Err(ProcessError::StoppedBeforeStart),
+        None => Err(ProcessError::NoStart { timeout_ns }),
     }
 }
 
@@ -222,4 +243,47 @@ pub fn exit(program: &str, outcome: Result<(), String>) -> ! {
         }
     };
     std::process::exit(code)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_summaries_are_one_json_object_per_histogram_in_the_loop_order() {
+        let dir = std::env::temp_dir().join(format!("rt-core-hist-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut wake = latency::LatencyHist::new(1_000_000);
+        for ns in [1_000, 2_000, 3_000] {
+            wake.record(ns);
+        }
+        let exec = latency::LatencyHist::new(1_000_000);
+        let start = std::time::SystemTime::now();
+        let length = std::time::Duration::from_millis(1);
+        let dir_s = dir.to_str().unwrap();
+        write_loop_histograms(
+            dir_s,
+            "t",
+            start,
+            length,
+            &[("wake", &wake), ("exec", &exec)],
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(dir.join("t.histograms.json")).unwrap();
+        assert!(
+            text.starts_with("{\"wake\":{\"count\":3,\"missed\":0,"),
+            "{text}"
+        );
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["wake"]["count"], 3);
+        // (serde_json's parser may miss the last bit of a float; the writer's text is the shortest exact one.)
+        let mean = v["wake"]["mean_ns"].as_f64().unwrap();
+        assert!((mean - wake.summary().mean_ns).abs() < 1e-9, "{mean}");
+        // An empty histogram: zeros, the mean 0 rather than a non-finite number.
+        assert_eq!(v["exec"]["count"], 0);
+        assert_eq!(v["exec"]["mean_ns"].as_f64(), Some(0.0));
+        let keys: Vec<&String> = v["wake"].as_object().unwrap().keys().collect();
+        assert_eq!(keys.len(), 11);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

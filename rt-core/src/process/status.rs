@@ -11,6 +11,8 @@ use crate::contract::payloads::{InterlockV1, ProcessRole, ProcessState, StatusV3
 use crate::ipc::{IpcError, Publisher, Subscriber};
 use crate::shm_ring::RingWriter;
 
+use super::ProcessError;
+
 /// The status, the record ring, the supervisor's word and the allocation counts of one process.
 pub struct StatusOut {
     publisher: Publisher<StatusV3>,
@@ -84,7 +86,7 @@ impl StatusOut {
     }
 
     /// The supervisor's start: waits (bounded) for the common anchor.
-    pub fn wait_for_start(&mut self, timeout_ns: u64) -> Result<u64, String> {
+    pub fn wait_for_start(&mut self, timeout_ns: u64) -> Result<u64, ProcessError> {
         super::wait_for_start(&mut self.interlock, timeout_ns)
     }
 
@@ -141,11 +143,14 @@ impl StatusOut {
     }
 
     /// Writes `<dir>/<who>.allocs.json` (outside the loop).
-    pub fn write_alloc_counts(&mut self, dir: &str, who: &str) -> Result<(), String> {
+    pub fn write_alloc_counts(&mut self, dir: &str, who: &str) -> Result<(), ProcessError> {
         let counts = self.end_loop();
         let p = Path::new(dir).join(format!("{who}.allocs.json"));
-        let text = serde_json::to_string(&counts).map_err(|e| format!("{}: {e}", p.display()))?;
-        std::fs::write(&p, text + "\n").map_err(|e| format!("{}: {e}", p.display()))
+        let text = serde_json::to_string(&counts).map_err(|source| ProcessError::Json {
+            path: p.clone(),
+            source,
+        })?;
+        std::fs::write(&p, text + "\n").map_err(|e| ProcessError::file(&p, e))
     }
 
     fn loop_allocs_now(&self) -> u64 {
