@@ -507,7 +507,7 @@ fn run_realtime(
             look_every_ns: LOOK_EVERY_TICKS * period,
             end_tick: cfg.ticks,
             // A plant silent this long is gone; the supervisor will have latched long before.
-            give_up_ns: cfg.start_timeout_ns,
+            give_up_ns: cfg.realtime_sample_wait_ns,
         },
         HIST_HIGHEST_NS,
     );
@@ -553,7 +553,7 @@ fn run_realtime(
             Step::GaveUp => {
                 return Err(format!(
                     "no sample from the plant for {} ms",
-                    cfg.start_timeout_ns / 1_000_000
+                    cfg.realtime_sample_wait_ns / 1_000_000
                 ))
             }
         }

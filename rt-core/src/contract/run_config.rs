@@ -81,10 +81,16 @@ pub struct RunConfig {
     /// The shared-memory record rings the supervisor created.
     pub plant_ring: String,
     pub control_ring: String,
-    /// Lockstep: the longest wait for the peer's sample before the run fails, ns.
+    /// Lockstep only: the longest wait for the peer's sample (the plant's for u_j, the controller's for
+    /// y_k) before the run fails, ns.
     pub lockstep_timeout_ns: u64,
-    /// Both modes: the longest wait for the supervisor's start, ns.
+    /// Both modes: the longest wait for the peers to connect and for the supervisor's start, ns.
     pub start_timeout_ns: u64,
+    /// Real time only: the controller's longest wait for the plant's next sample before the run fails (a
+    /// plant silent this long is gone; the supervisor latches long before), ns. Files written before the
+    /// field existed read as 0 (only `eha replay` reads them, and it runs no loop).
+    #[serde(default)]
+    pub realtime_sample_wait_ns: u64,
     /// Injected misses (tests, studies): the controller computes and records u_k for these ticks but does
     /// not publish it, so the plant finds it missing (a late command) exactly there. Sorted.
     #[serde(default)]

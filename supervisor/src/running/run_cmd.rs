@@ -430,6 +430,8 @@ pub fn run_with(
         control_ring: control_ring_path.display().to_string(),
         lockstep_timeout_ns,
         start_timeout_ns: READY_TIMEOUT.as_nanos() as u64,
+        // The controller's bound on a silent plant: the start's bound, the value it has always had.
+        realtime_sample_wait_ns: READY_TIMEOUT.as_nanos() as u64,
         withhold_command_ticks: args.withhold_commands.clone(),
     };
     let config_file = write("run.toml", &cfg.to_toml())?;
