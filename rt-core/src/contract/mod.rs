@@ -1,4 +1,5 @@
-//! The contract between the processes and their users: parameters (and later payloads, channels, scenarios).
+//! The contract between the processes and their users: the channels and their payloads, the parameter set,
+//! the scenarios and their checks, the process faults, the interlock policy and the run configuration.
 
 pub mod channels;
 pub mod interlock;
