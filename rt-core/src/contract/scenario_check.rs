@@ -228,19 +228,28 @@ pub(super) fn refuse_conflicts(text: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// Why a scenario's `timing.period` was refused; each message ends with the valid form.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PeriodError {
+    /// A bare number: the period's unit is not guessed.
+    #[error("'{0}' has no unit: write {0}us (valid: {form})", form = PERIOD_FORM)]
+    NoUnit(String),
+    /// Not a duration.
+    #[error("{0} (valid: {form})", form = PERIOD_FORM)]
+    Duration(DurationError),
+    /// A duration outside 10us ..= 10ms (the text as given, trimmed).
+    #[error("'{0}' is out of range (valid: {form})", form = PERIOD_FORM)]
+    OutOfRange(String),
+}
+
 /// A scenario's `timing.period` in ns, checked: a duration with its unit, 10us to 10ms.
-pub fn period_ns(text: &str) -> Result<u64, String> {
+pub fn period_ns(text: &str) -> Result<u64, PeriodError> {
     let ns = parse_duration_ns(text).map_err(|e| match e {
-        DurationError::NoUnit(n) => {
-            format!("'{n}' has no unit: write {n}us (valid: {PERIOD_FORM})")
-        }
-        other => format!("{other} (valid: {PERIOD_FORM})"),
+        DurationError::NoUnit(n) => PeriodError::NoUnit(n),
+        other => PeriodError::Duration(other),
     })?;
     if !(PERIOD_MIN_NS..=PERIOD_MAX_NS).contains(&ns) {
-        return Err(format!(
-            "'{}' is out of range (valid: {PERIOD_FORM})",
-            text.trim()
-        ));
+        return Err(PeriodError::OutOfRange(text.trim().to_string()));
     }
     Ok(ns)
 }
@@ -489,7 +498,7 @@ impl Scenario {
             ));
         }
         if let Some(p) = &t.period {
-            period_ns(p).map_err(|why| field("timing.period", why))?;
+            period_ns(p).map_err(|why| field("timing.period", why.to_string()))?;
         }
         if let Some(d) = t.outer_loop_divider {
             if !(1..=DIVIDER_MAX).contains(&d) {
@@ -535,10 +544,10 @@ mod tests {
         assert_eq!(period_ns("100us"), Ok(100_000));
         assert_eq!(period_ns("10us"), Ok(PERIOD_MIN_NS));
         assert_eq!(period_ns("10ms"), Ok(PERIOD_MAX_NS));
-        let e = period_ns("100").unwrap_err();
+        let e = period_ns("100").unwrap_err().to_string();
         assert!(e.contains("no unit: write 100us"), "{e}");
         for bad in ["9us", "10.001ms", "10s", "1ns", "-100us", "abc", ""] {
-            let e = period_ns(bad).unwrap_err();
+            let e = period_ns(bad).unwrap_err().to_string();
             assert!(e.contains("10us to 10ms"), "{bad}: {e}");
         }
     }
