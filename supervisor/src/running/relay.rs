@@ -269,8 +269,8 @@ impl Relay {
             self.control.recompute(now_ns);
             self.computed_ns = Some(now_ns);
         }
-        self.msg.set_loop(ProcessRole::Plant, &self.plant.fig);
-        self.msg.set_loop(ProcessRole::Control, &self.control.fig);
+        self.msg.plant = self.plant.fig;
+        self.msg.control = self.control.fig;
         self.msg.publish_ns = now_ns;
         &self.msg
     }
@@ -379,12 +379,12 @@ mod tests {
         let mut r = Relay::new(1, 100_000, 0);
         let ms = 1_000_000;
         r.on_status(ProcessRole::Plant, &status(1, 10, ms, 50, 0));
-        assert_eq!(r.sample(ms).plant_wake_1s_max_ns, 50);
+        assert_eq!(r.sample(ms).plant.wake_1s_max_ns, 50);
         r.on_status(ProcessRole::Plant, &status(2, 20, 2 * ms, 90, 0));
         let m = *r.sample(2 * ms);
-        assert_eq!(m.plant_wake_1s_max_ns, 50, "not yet recomputed");
-        assert_eq!(m.plant_wake_ns_last, 90, "counters are current");
-        assert_eq!(r.sample(ms + RECOMPUTE_NS).plant_wake_1s_max_ns, 90);
+        assert_eq!(m.plant.wake_1s_max_ns, 50, "not yet recomputed");
+        assert_eq!(m.plant.wake_ns_last, 90, "counters are current");
+        assert_eq!(r.sample(ms + RECOMPUTE_NS).plant.wake_1s_max_ns, 90);
     }
 
     #[test]

@@ -1,6 +1,5 @@
 //! `eha top`: a live terminal view of a running `eha run`, attached to the supervisor's relay only
-//! (DESIGN.md section 3): the `telemetry` service the supervisor publishes (and, with an older supervisor
-//! that relays `TelemetryV1`, its `interlock` word). It never opens the real-time processes' own channels
+//! (DESIGN.md section 3): the `telemetry` service the supervisor publishes. It never opens the real-time processes' own channels
 //! (sensors, commands, status/*), so attaching and detaching costs the real-time loops nothing, and any
 //! number of views may attach at once (up to the service's subscriber limit).
 //!
@@ -27,10 +26,9 @@ use ratatui::widgets::{Block, Borders, Paragraph, Row, Sparkline, Table};
 use ratatui::{Frame, Terminal};
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::payloads::{
-    InterlockLayer, InterlockReason, InterlockV1, LoopFigures, Payload, ProcessRole, ProcessState,
-    TelemetryV1, TelemetryV2,
+    InterlockLayer, InterlockReason, LoopFigures, Payload, ProcessRole, ProcessState, TelemetryV2,
 };
-use rt_core::ipc::{list_eha_services, Role, RunNode, Subscriber};
+use rt_core::ipc::{list_eha_services, Role, RunNode};
 
 use crate::error::{CliError, CliResult, EXIT_INVALID, EXIT_OK};
 
@@ -88,7 +86,7 @@ pub fn run(args: &TopArgs) -> CliResult {
     let names = load_names(dir.as_deref());
     let node = RunNode::open(&run, Role::Monitor).map_err(|e| CliError::infra(e.to_string()))?;
     let mut feed = Feed::attach(&node, &run)?;
-    let mut view = View::new(run.as_str().to_string(), feed.version(), names);
+    let mut view = View::new(run.as_str().to_string(), names);
     match args.once {
         Some(n) => once(&mut feed, &mut view, n),
         None => live(&mut feed, &mut view, args.exit_on_end),
@@ -318,35 +316,42 @@ struct Names {
     source: &'static str,
 }
 
-/// A raw subscriber on the run's `telemetry` service for either payload version: the service is opened
-/// (never created) with the type the supervisor publishes.
-struct RelayPort<T: Payload> {
-    service: PortFactory<ipc::Service, T, ()>,
-    port: IoxSubscriber<ipc::Service, T, ()>,
+/// The view's subscriber on the run's `telemetry` service: the service is opened (never created) with the
+/// payload type the supervisor publishes.
+struct Feed {
+    service: PortFactory<ipc::Service, TelemetryV2, ()>,
+    port: IoxSubscriber<ipc::Service, TelemetryV2, ()>,
 }
 
-impl<T: Payload> RelayPort<T> {
-    fn open(node: &RunNode, run: &RunId) -> Result<RelayPort<T>, String> {
+impl Feed {
+    fn attach(node: &RunNode, run: &RunId) -> Result<Feed, CliError> {
         let name = run.service_name(Channel::Telemetry);
-        let sname = ServiceName::new(&name).map_err(|e| format!("{e:?}"))?;
+        let not_running = |e: String| {
+            CliError::invalid(format!(
+                "run {run} is not running here: cannot attach to {name} as {}: {e}",
+                TelemetryV2::TYPE_NAME
+            ))
+        };
+        let sname = ServiceName::new(&name).map_err(|e| not_running(format!("{e:?}")))?;
         let service = node
             .node()
             .service_builder(&sname)
-            .publish_subscribe::<T>()
+            .publish_subscribe::<TelemetryV2>()
             // Only the settings we rely on are checked: open whatever the supervisor created.
             .open()
-            .map_err(|e| format!("{e:?}"))?;
+            .map_err(|e| not_running(format!("{e:?}")))?;
         let port = service
             .subscriber_builder()
             // The channel's queue: at 10 Hz polling the oldest samples are dropped, never the publisher held.
             .buffer_size(Channel::Telemetry.spec().subscriber_buffer)
             .create()
-            .map_err(|e| format!("{e:?}"))?;
-        Ok(RelayPort { service, port })
+            .map_err(|e| not_running(format!("{e:?}")))?;
+        Ok(Feed { service, port })
     }
 
-    /// The newest queued sample (the queue is emptied), and how many there were.
-    fn newest(&mut self) -> Result<(Option<T>, u64), CliError> {
+    /// Takes what arrived since the last call into the view: the newest queued sample (the queue is
+    /// emptied) and how many there were.
+    fn poll(&mut self, view: &mut View) -> Result<(), CliError> {
         let mut newest = None;
         let mut n = 0;
         while let Some(s) = self
@@ -357,83 +362,8 @@ impl<T: Payload> RelayPort<T> {
             newest = Some(*s.payload());
             n += 1;
         }
-        Ok((newest, n))
-    }
-
-    fn publishers(&self) -> usize {
-        self.service.dynamic_config().number_of_publishers()
-    }
-}
-
-/// What the view reads: TelemetryV2, or TelemetryV1 plus the interlock word from an older supervisor.
-enum Feed {
-    V2(RelayPort<TelemetryV2>),
-    V1(RelayPort<TelemetryV1>, Box<Subscriber<InterlockV1>>),
-}
-
-impl Feed {
-    fn attach(node: &RunNode, run: &RunId) -> Result<Feed, CliError> {
-        let e2 = match RelayPort::<TelemetryV2>::open(node, run) {
-            Ok(p) => return Ok(Feed::V2(p)),
-            Err(e) => e,
-        };
-        match RelayPort::<TelemetryV1>::open(node, run) {
-            Ok(p) => {
-                let il = node
-                    .subscriber::<InterlockV1>(Channel::Interlock)
-                    .map_err(|e| CliError::infra(e.to_string()))?;
-                Ok(Feed::V1(p, Box::new(il)))
-            }
-            Err(e1) => Err(CliError::invalid(format!(
-                "run {run} is not running here: cannot attach to {} ({} as TelemetryV2: {e2}; as TelemetryV1: \
-                 {e1})",
-                run.service_name(Channel::Telemetry),
-                "open"
-            ))),
-        }
-    }
-
-    fn version(&self) -> &'static str {
-        match self {
-            Feed::V2(_) => TelemetryV2::TYPE_NAME,
-            Feed::V1(..) => TelemetryV1::TYPE_NAME,
-        }
-    }
-
-    /// Takes what arrived since the last call into the view.
-    fn poll(&mut self, view: &mut View) -> Result<(), CliError> {
-        let (sample, n, publishers) = match self {
-            Feed::V2(p) => {
-                let (s, n) = p.newest()?;
-                (s, n, p.publishers())
-            }
-            Feed::V1(p, il) => {
-                let (s, n) = p.newest()?;
-                let word = il.latest().ok().flatten();
-                let s = s.map(|v1| {
-                    let mut t = TelemetryV2 {
-                        tick: v1.tick,
-                        publish_ns: v1.publish_ns,
-                        names_version: v1.names_version,
-                        count: v1.count,
-                        values: v1.values,
-                        ..TelemetryV2::default()
-                    };
-                    if let Some(w) = word {
-                        t.interlock_latched = w.latched;
-                        t.interlock_reason = w.reason;
-                        t.interlock_layer = w.layer;
-                        t.interlock_command = w.command;
-                        t.interlock_fault_tick = w.fault_tick;
-                        t.interlock_trip_tick = w.trip_tick;
-                        t.interlock_reset_seq = w.reset_seq;
-                    }
-                    t
-                });
-                (s, n, p.publishers())
-            }
-        };
-        view.take(sample, n, publishers);
+        let publishers = self.service.dynamic_config().number_of_publishers();
+        view.take(newest, n, publishers);
         Ok(())
     }
 }
@@ -441,7 +371,6 @@ impl Feed {
 /// Everything the view shows, updated by [`Feed::poll`] and once per frame.
 struct View {
     run_id: String,
-    version: &'static str,
     names: Names,
     /// Index in `values` of each of [`SIGNALS`].
     signal_index: [Option<usize>; 6],
@@ -458,11 +387,10 @@ struct View {
 }
 
 impl View {
-    fn new(run_id: String, version: &'static str, names: Names) -> View {
+    fn new(run_id: String, names: Names) -> View {
         let signal_index = SIGNALS.map(|(_, col, _, _)| names.names.iter().position(|n| n == col));
         View {
             run_id,
-            version,
             names,
             signal_index,
             attached: Instant::now(),
@@ -474,10 +402,6 @@ impl View {
             snapshots: VecDeque::new(),
             events: VecDeque::new(),
         }
-    }
-
-    fn has_loops(&self) -> bool {
-        self.version == TelemetryV2::TYPE_NAME
     }
 
     fn event(&mut self, tick: u64, text: String) {
@@ -537,9 +461,6 @@ impl View {
                 format!("interlock reset (#{})", b.interlock_reset_seq),
             );
         }
-        if !self.has_loops() {
-            return;
-        }
         for role in [ProcessRole::Plant, ProcessRole::Control] {
             let (fa, fb) = (a.loop_figures(role), b.loop_figures(role));
             if fa.state != fb.state {
@@ -580,8 +501,8 @@ impl View {
         let now = Instant::now();
         self.snapshots.push_back((
             now,
-            s.loop_figures(ProcessRole::Plant),
-            s.loop_figures(ProcessRole::Control),
+            *s.loop_figures(ProcessRole::Plant),
+            *s.loop_figures(ProcessRole::Control),
         ));
         while self
             .snapshots
@@ -701,7 +622,9 @@ fn draw_header(f: &mut Frame, area: Rect, v: &View) {
     };
     let second = Line::from(format!(
         "{} samples of {} · names from {}{names_note}",
-        v.samples, v.version, v.names.source
+        v.samples,
+        TelemetryV2::TYPE_NAME,
+        v.names.source
     ));
     f.render_widget(Paragraph::new(vec![Line::from(first), second]), area);
 }
@@ -710,17 +633,6 @@ fn draw_timing(f: &mut Frame, area: Rect, v: &View) {
     let title = " per loop timing, us: the relay's percentiles of the status samples (1 tick in 10), last 1 s \
                  and since start; max = the process's own, every tick ";
     let block = Block::default().borders(Borders::ALL).title(title);
-    if !v.has_loops() {
-        f.render_widget(
-            Paragraph::new(format!(
-                "no loop figures: this supervisor relays {}, which carries none (TelemetryV2 does)",
-                v.version
-            ))
-            .block(block),
-            area,
-        );
-        return;
-    }
     let s = v.last.unwrap_or_default();
     let mut rows = Vec::new();
     for role in [ProcessRole::Plant, ProcessRole::Control] {
@@ -784,15 +696,11 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View) {
     let block = Block::default()
         .borders(Borders::ALL)
         .title(" per loop counters: last 1 s / since the process started ");
-    if !v.has_loops() {
-        f.render_widget(Paragraph::new("-").block(block), area);
-        return;
-    }
     let s = v.last.unwrap_or_default();
     let mut rows = Vec::new();
     for role in [ProcessRole::Plant, ProcessRole::Control] {
         let l = s.loop_figures(role);
-        let ago = v.second_ago(role).unwrap_or(l);
+        let ago = v.second_ago(role).unwrap_or(*l);
         let pair = |now: u64, then: u64| format!("{} / {now}", now.saturating_sub(then));
         rows.push(Row::new(vec![
             format!("{role}"),
@@ -943,10 +851,13 @@ mod tests {
             names_version: 1,
             count: 5,
             ticks_total: 30_000,
-            plant_state: ProcessState::Running.as_u32(),
-            plant_status_samples: 10,
-            plant_wake_1s_samples: 10,
-            plant_wake_1s_p99_ns: 12_300,
+            plant: LoopFigures {
+                state: ProcessState::Running.as_u32(),
+                status_samples: 10,
+                wake_1s_samples: 10,
+                wake_1s_p99_ns: 12_300,
+                ..LoopFigures::default()
+            },
             ..TelemetryV2::default()
         };
         t.values[..5].copy_from_slice(&[tick as f64 * 1e-4, tick as f64, 1.5, 1.25, 2e6]);
@@ -955,7 +866,7 @@ mod tests {
 
     #[test]
     fn a_frame_shows_the_labels_and_the_figures() {
-        let mut v = View::new("r1".into(), TelemetryV2::TYPE_NAME, names());
+        let mut v = View::new("r1".into(), names());
         v.take(Some(sample(100)), 1, 1);
         v.frame_tick();
         let text = render_text(&v, 150, 46);
@@ -982,7 +893,7 @@ mod tests {
 
     #[test]
     fn interlock_and_state_changes_become_events_and_silence_ends_the_run() {
-        let mut v = View::new("r1".into(), TelemetryV2::TYPE_NAME, names());
+        let mut v = View::new("r1".into(), names());
         v.take(Some(sample(100)), 1, 1);
         let mut s = sample(200);
         s.interlock_latched = 1;
@@ -990,7 +901,7 @@ mod tests {
         s.interlock_layer = InterlockLayer::Plant.as_u32();
         s.interlock_fault_tick = 150;
         s.interlock_trip_tick = 159;
-        s.plant_state = ProcessState::Safe.as_u32();
+        s.plant.state = ProcessState::Safe.as_u32();
         v.take(Some(s), 1, 1);
         let ev: Vec<&String> = v.events.iter().collect();
         assert!(ev[1].contains("interlock LATCHED: plant-watchdog (layer plant, fault tick 150"));
@@ -1003,13 +914,5 @@ mod tests {
             text.contains("RUN ENDED") && text.contains("LATCHED"),
             "{text}"
         );
-    }
-
-    #[test]
-    fn a_v1_feed_says_it_has_no_loop_figures() {
-        let mut v = View::new("r1".into(), TelemetryV1::TYPE_NAME, names());
-        v.take(Some(sample(5)), 1, 1);
-        let text = render_text(&v, 150, 46);
-        assert!(text.contains("no loop figures"), "{text}");
     }
 }
