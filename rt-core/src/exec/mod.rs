@@ -5,15 +5,10 @@
 //! - [`executor`]: the loop driver that waits for releases, applies the policies and keeps the timing records:
 //!   the leader's loop (the plant, on its own timer).
 //! - [`follower`]: the loop released by the leader's samples (the controller), waiting through a trait.
-//! - [`rt_setup`]: real-time setup of a process (SCHED_FIFO, affinity, mlockall, prefault, timer slack),
-//!   each step verified by reading the state back from the OS.
-//! - [`pm_qos`]: the PM QoS request (`/dev/cpu_dma_latency` held at 0 us) a real-time process keeps while
-//!   it runs, reported as requested vs in effect.
+//! - [`events`]: fixed-capacity logs of a loop's stalls and anchor changes, kept without allocation.
 
 pub mod clock;
 pub mod events;
 pub mod executor;
 pub mod follower;
-pub mod pm_qos;
-pub mod rt_setup;
 pub mod schedule;

@@ -138,10 +138,10 @@ pub fn write_loop_histograms(
 
 /// The PM QoS request of this process, held from [`setup_thread`] until the process ends (never dropped: the
 /// kernel drops the request when the process's files close, however it ends).
-static PM_QOS: std::sync::OnceLock<crate::exec::pm_qos::PmQos> = std::sync::OnceLock::new();
+static PM_QOS: std::sync::OnceLock<crate::os::pm_qos::PmQos> = std::sync::OnceLock::new();
 
 /// The PM QoS request this process holds, if [`setup_thread`] made one.
-pub fn pm_qos() -> Option<&'static crate::exec::pm_qos::PmQos> {
+pub fn pm_qos() -> Option<&'static crate::os::pm_qos::PmQos> {
     PM_QOS.get()
 }
 
@@ -154,7 +154,7 @@ pub fn setup_thread(
     place: &crate::contract::run_config::Placement,
     who: &str,
 ) {
-    use crate::exec::rt_setup::{apply_to_current_thread, RtRequest};
+    use crate::os::{apply_to_current_thread, RtRequest};
     let req = match mode {
         crate::contract::run_config::RunMode::Realtime => RtRequest {
             fifo_priority: place.priority,
@@ -170,7 +170,7 @@ pub fn setup_thread(
         },
     };
     if mode == crate::contract::run_config::RunMode::Realtime && place.pm_qos {
-        let q = PM_QOS.get_or_init(|| crate::exec::pm_qos::PmQos::acquire(true));
+        let q = PM_QOS.get_or_init(|| crate::os::pm_qos::PmQos::acquire(true));
         match q.warning() {
             Some(w) => eprintln!("{who}: warning: {w}"),
             None => eprintln!("{who}: {}", q.report().line()),

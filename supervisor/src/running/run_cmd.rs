@@ -388,7 +388,7 @@ pub fn run_with(
     }
     // The supervisor holds the request too while the run goes (the processes hold their own): the value in
     // effect is read back here once both are ready.
-    let mut pm_qos_guard = rt_core::exec::pm_qos::PmQos::acquire(pm_qos);
+    let mut pm_qos_guard = rt_core::os::pm_qos::PmQos::acquire(pm_qos);
     if let Some(w) = pm_qos_guard.warning() {
         crate::error::warn(args.json, &w);
     }

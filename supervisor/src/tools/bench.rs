@@ -25,8 +25,8 @@ use latency::hist::LatencyHist;
 use latency::Summary;
 use rt_core::exec::clock::{Clock, MonotonicClock};
 use rt_core::exec::executor::{ExecConfig, Executor, WaitStrategy, MAX_SPIN_MARGIN_NS};
-use rt_core::exec::rt_setup::{self, RtRequest};
 use rt_core::exec::schedule::StallPolicy;
+use rt_core::os::{self, RtRequest};
 use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
@@ -298,7 +298,7 @@ struct SuiteReport<'a> {
     load: &'a LoadDescription,
     machine: &'a MachineInfo,
     /// The PM QoS request the bench held while it measured: requested vs in effect.
-    pm_qos: &'a rt_core::exec::pm_qos::PmQosReport,
+    pm_qos: &'a rt_core::os::pm_qos::PmQosReport,
     /// Each part's object, by name (`loop`, `ipc`, `e2e`).
     parts: serde_json::Map<String, serde_json::Value>,
     goals: Vec<Goal>,
@@ -391,7 +391,7 @@ pub fn run(args: &BenchArgs) -> CliResult {
     let load = Load::start(load_kind, online_cpus().len(), max_s)?;
     // Held until every part has measured (the request is machine-wide: it covers the ipc peer and the e2e
     // run's processes, which hold their own too).
-    let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(!args.no_pm_qos);
+    let pm_qos = rt_core::os::pm_qos::PmQos::acquire(!args.no_pm_qos);
     if let Some(w) = pm_qos.warning() {
         crate::error::warn(args.json, &w);
     }
@@ -628,13 +628,13 @@ pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
             let n: usize = text.parse().map_err(|_| {
                 CliError::invalid(format!(
                     "--cpu {text}: not a CPU number (valid {})",
-                    rt_setup::format_cpu_list(&online)
+                    os::format_cpu_list(&online)
                 ))
             })?;
             if !online.contains(&n) {
                 return Err(CliError::invalid(format!(
                     "--cpu {n}: no such CPU on this machine (valid {})",
-                    rt_setup::format_cpu_list(&online)
+                    os::format_cpu_list(&online)
                 )));
             }
             n
@@ -662,7 +662,7 @@ pub fn validate(args: &BenchArgs) -> Result<LoopBenchConfig, CliError> {
 
 /// The CPUs this process may run on (online and in its affinity set).
 pub(crate) fn online_cpus() -> Vec<usize> {
-    rt_setup::available_cpus().unwrap_or_else(|_| vec![0])
+    os::available_cpus().unwrap_or_else(|_| vec![0])
 }
 
 /// Runs the rotation on a dedicated thread with the requested real-time setup.
@@ -697,7 +697,7 @@ pub fn run_loop_bench(cfg: &LoopBenchConfig) -> Result<LoopBenchRun, CliError> {
 }
 
 fn measure(cfg: &LoopBenchConfig, mut peer: CtOutcome) -> LoopBenchRun {
-    let report = rt_setup::apply_to_current_thread(&RtRequest {
+    let report = os::apply_to_current_thread(&RtRequest {
         fifo_priority: Some(cfg.priority),
         cpus: Some(vec![cfg.cpu]),
         lock_memory: true,

@@ -34,8 +34,8 @@ use latency::hist::LatencyHist;
 use latency::Summary;
 use rt_core::contract::channels::{Channel, RunId};
 use rt_core::contract::payloads::{CommandsV2, SensorsV1};
-use rt_core::exec::rt_setup::{self, RtRequest};
 use rt_core::ipc::{Publisher, Role, RunNode, TickSubscriber};
+use rt_core::os::{self, RtRequest};
 use rt_core::units::Ns;
 use serde::Serialize;
 
@@ -250,14 +250,14 @@ pub fn validate(args: &BenchArgs) -> Result<IpcBenchConfig, CliError> {
         86_400_000_000_000,
     )?;
     let slice_ns = parse_dur("--slice", &args.slice, 10_000_000, duration_ns)?;
-    let cpus = rt_setup::available_cpus()
-        .map_err(|e| CliError::infra(format!("cannot read the CPUs: {e}")))?;
+    let cpus =
+        os::available_cpus().map_err(|e| CliError::infra(format!("cannot read the CPUs: {e}")))?;
     let (bench_cpu, peer_cpu) = match (cpus.first(), cpus.last()) {
         (Some(&a), Some(&b)) if a != b => (a, b),
         _ => {
             return Err(CliError::infra(format!(
                 "eha bench --ipc needs two CPUs (one per busy-polling process); this process may use {}",
-                rt_setup::format_cpu_list(&cpus)
+                os::format_cpu_list(&cpus)
             )))
         }
     };
@@ -288,7 +288,7 @@ fn ensure_normal_priority() -> Result<(), CliError> {
 }
 
 fn pin_to(cpu: usize) -> Result<(), CliError> {
-    let report = rt_setup::apply_to_current_thread(&RtRequest {
+    let report = os::apply_to_current_thread(&RtRequest {
         cpus: Some(vec![cpu]),
         ..RtRequest::default()
     });

@@ -2,7 +2,7 @@
 //!
 //! One verdict line per item (`ok`, `degraded`, `unavailable`) and a summary line, or one JSON object with
 //! `--json`. Permissions are tried, not guessed: SCHED_FIFO, mlockall and CPU affinity are each applied in a
-//! throwaway thread through [`rt_setup`] and read back from the OS (mlockall is process-wide and is undone
+//! throwaway thread through [`rt_core::os`] and read back from the OS (mlockall is process-wide and is undone
 //! with munlockall at once). Then a bare `clock_nanosleep` loop (cyclictest's method) measures the wake-up
 //! latency for `--duration` at `--period`, on the last CPU, at SCHED_FIFO [`MEASURE_PRIORITY`] when that is
 //! permitted (the report says which policy it got). The loop sleeps between wake-ups: nothing spins at
@@ -39,7 +39,7 @@ use std::path::Path;
 
 use latency::{LatencyHist, Summary};
 use rt_core::contract::interlock::InterlockPolicy;
-use rt_core::exec::rt_setup::{self, RtReport, RtRequest, Verdict};
+use rt_core::os::{self, RtReport, RtRequest, Verdict};
 use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
@@ -227,7 +227,7 @@ fn parse_args(args: &DoctorArgs) -> Result<(u64, u64), CliError> {
 /// Checks every item and measures the bare loop for `cycles` periods.
 pub fn diagnose(period_ns: u64, cycles: u64) -> DoctorReport {
     let machine = machine_description();
-    let available = rt_setup::available_cpus().unwrap_or_default();
+    let available = os::available_cpus().unwrap_or_default();
     let last_cpu = available.last().copied();
 
     let mut items = vec![
@@ -251,7 +251,7 @@ pub fn diagnose(period_ns: u64, cycles: u64) -> DoctorReport {
     items.push(super::doctor_host::placement_item(last_cpu));
     // Held while the loop is measured, as a run holds it.
     let before = super::doctor_host::cpu_dma_latency_now();
-    let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(true);
+    let pm_qos = rt_core::os::pm_qos::PmQos::acquire(true);
     items.push(super::doctor_host::cpu_dma_latency_item(
         pm_qos.report(),
         before,
@@ -451,7 +451,7 @@ pub fn machine_description() -> MachineInfo {
     let (kernel, kernel_version, arch) = uts
         .map(|u| (u.release, u.version, u.machine))
         .unwrap_or_default();
-    let cpu_list = |path: &str| read_trimmed(path).and_then(|t| rt_setup::parse_cpu_list(&t).ok());
+    let cpu_list = |path: &str| read_trimmed(path).and_then(|t| os::parse_cpu_list(&t).ok());
     MachineInfo {
         hostname,
         cpu_model: read_trimmed("/proc/cpuinfo").and_then(|t| cpu_model(&t)),
@@ -459,8 +459,8 @@ pub fn machine_description() -> MachineInfo {
         kernel,
         kernel_version,
         arch,
-        cpus_online: rt_setup::online_cpus().unwrap_or_default(),
-        cpus_allowed: rt_setup::process_allowed_cpus().unwrap_or_default(),
+        cpus_online: os::online_cpus().unwrap_or_default(),
+        cpus_allowed: os::process_allowed_cpus().unwrap_or_default(),
         cpus_isolated: cpu_list("/sys/devices/system/cpu/isolated").unwrap_or_default(),
         cpus_nohz_full: cpu_list("/sys/devices/system/cpu/nohz_full"),
         clocksource: read_trimmed(
@@ -485,7 +485,7 @@ pub fn machine_line(m: &MachineInfo) -> String {
         if v.is_empty() {
             "none".to_string()
         } else {
-            rt_setup::format_cpu_list(v)
+            os::format_cpu_list(v)
         }
     };
     let throttle = match (m.rt_runtime_us, m.rt_period_us) {
@@ -783,7 +783,7 @@ fn try_in_thread(req: RtRequest, undo_mlock: bool) -> Option<RtReport> {
         .name("eha-doctor-try".into())
         .stack_size(MEASURE_STACK_BYTES)
         .spawn(move || {
-            let report = rt_setup::apply_to_current_thread(&req);
+            let report = os::apply_to_current_thread(&req);
             if undo_mlock {
                 // SAFETY: munlockall has no memory-safety preconditions.
                 unsafe { libc::munlockall() };
@@ -862,8 +862,8 @@ fn cpus_item(m: &MachineInfo) -> Item {
     let value = format!(
         "{} online ({}), allowed {}",
         m.cpus_online.len(),
-        rt_setup::format_cpu_list(&m.cpus_online),
-        rt_setup::format_cpu_list(&m.cpus_allowed)
+        os::format_cpu_list(&m.cpus_online),
+        os::format_cpu_list(&m.cpus_allowed)
     );
     match m.cpus_online.len() {
         0 => item(
@@ -888,10 +888,10 @@ fn isolated_item(m: &MachineInfo, last_cpu: Option<usize>) -> Item {
     let nohz = m
         .cpus_nohz_full
         .as_ref()
-        .map_or_else(|| "n/a".to_string(), |c| rt_setup::format_cpu_list(c));
+        .map_or_else(|| "n/a".to_string(), |c| os::format_cpu_list(c));
     let value = format!(
         "isolated {}, nohz_full {nohz}",
-        rt_setup::format_cpu_list(&m.cpus_isolated)
+        os::format_cpu_list(&m.cpus_isolated)
     );
     if m.cpus_isolated.is_empty() {
         let cpu = last_cpu.map_or_else(|| "its CPU".to_string(), |c| format!("CPU {c}"));
@@ -932,7 +932,7 @@ fn clocksource_item(m: &MachineInfo) -> Item {
 }
 
 fn timer_slack_item() -> Item {
-    let process = rt_setup::current_timer_slack_ns();
+    let process = os::current_timer_slack_ns();
     let tried = try_in_thread(
         RtRequest {
             timer_slack_ns: Some(1),
@@ -989,8 +989,8 @@ fn measure_latency(period_ns: u64, cycles: u64, cpu: Option<usize>) -> Result<La
         .spawn(move || {
             // Allocated (and prefaulted by LatencyHist::new) before memory is locked and the loop starts.
             let mut hist = LatencyHist::new(HIST_HIGHEST_NS);
-            let rt = rt_setup::apply_to_current_thread(&req);
-            let policy = rt_setup::current_thread_sched_text();
+            let rt = os::apply_to_current_thread(&req);
+            let policy = os::current_thread_sched_text();
             let stats = latency::baseline::bare_loop(period_ns, cycles, &mut hist);
             let locked = rt
                 .step("mlockall")
@@ -1075,7 +1075,7 @@ mod tests {
             elapsed_ns: 2_000_000_000,
             cpu: None,
             policy: "SCHED_OTHER".into(),
-            rt_setup: rt_setup::apply_to_current_thread(&RtRequest::default()),
+            rt_setup: os::apply_to_current_thread(&RtRequest::default()),
             summary: h.summary(),
         }
     }
@@ -1277,7 +1277,7 @@ mod tests {
     fn machine_description_matches_the_kernel_files() {
         let m = machine_description();
         let online = std::fs::read_to_string("/sys/devices/system/cpu/online").unwrap();
-        assert_eq!(m.cpus_online, rt_setup::parse_cpu_list(&online).unwrap());
+        assert_eq!(m.cpus_online, os::parse_cpu_list(&online).unwrap());
         assert!(!m.kernel.is_empty());
         let release = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap();
         assert_eq!(m.kernel, release.trim());

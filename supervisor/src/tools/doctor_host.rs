@@ -6,8 +6,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use rt_core::contract::run_config::{Placement, RunMode};
-use rt_core::exec::pm_qos::{self, PmQosReport};
-use rt_core::exec::rt_setup::Verdict;
+use rt_core::os::pm_qos::{self, PmQosReport};
+use rt_core::os::Verdict;
 
 use super::doctor::{item, Item};
 use crate::running::placement;
