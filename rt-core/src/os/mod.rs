@@ -1,6 +1,6 @@
-//! What a real-time process asks of the OS (the executor, [`crate::exec`], only runs the loop): the setup of a thread (and of
-//! its process, for memory locking), each step verified by reading the state back from the OS and reported as
-//! *requested* vs *in effect*, and the PM QoS request it holds while it runs.
+//! What a real-time process asks of the OS (the executor, [`crate::exec`], only runs the loop): the setup of
+//! a thread (and of its process, for memory locking), each step verified by reading the state back from the
+//! OS and reported as *requested* vs *in effect*, and the PM QoS request it holds while it runs.
 //!
 //! - [`request`]: what a thread asks for ([`RtRequest`]) and its validation ([`validate`], [`RtSetupError`]).
 //! - [`setup`]: the steps ([`apply_to_current_thread`]), applied and read back.

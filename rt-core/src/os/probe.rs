@@ -183,9 +183,6 @@ pub(super) fn stack_room_bytes() -> Option<usize> {
     }
 }
 
-/// Touches `bytes` of stack below the caller, one chunk per frame.
-#[inline(never)]
-
 /// The calling thread's timer slack in nanoseconds (`prctl(PR_GET_TIMERSLACK)`).
 pub fn current_timer_slack_ns() -> Option<u64> {
     // SAFETY: PR_GET_TIMERSLACK reads a value of the calling thread.

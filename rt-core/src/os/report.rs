@@ -3,6 +3,7 @@
 use serde::Serialize;
 use std::fmt;
 
+/// How far a step got.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Verdict {

@@ -260,6 +260,8 @@ fn step_mlockall() -> RtStep {
     }
 }
 
+/// Touches `bytes` of stack below the caller, one chunk per frame.
+#[inline(never)]
 fn touch_stack(bytes: usize) {
     let mut chunk = [0u8; STACK_CHUNK_BYTES];
     std::hint::black_box(&mut chunk);
