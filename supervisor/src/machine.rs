@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use rt_core::exec::rt_setup;
+use rt_core::os;
 use serde::Serialize;
 
 /// What benches and reports say about the machine they ran on.
@@ -60,7 +60,7 @@ pub fn machine_description() -> MachineInfo {
     let (kernel, kernel_version, arch) = uts
         .map(|u| (u.release, u.version, u.machine))
         .unwrap_or_default();
-    let cpu_list = |path: &str| read_trimmed(path).and_then(|t| rt_setup::parse_cpu_list(&t).ok());
+    let cpu_list = |path: &str| read_trimmed(path).and_then(|t| os::parse_cpu_list(&t).ok());
     MachineInfo {
         hostname,
         cpu_model: read_trimmed("/proc/cpuinfo").and_then(|t| cpu_model(&t)),
@@ -68,8 +68,8 @@ pub fn machine_description() -> MachineInfo {
         kernel,
         kernel_version,
         arch,
-        cpus_online: rt_setup::online_cpus().unwrap_or_default(),
-        cpus_allowed: rt_setup::process_allowed_cpus().unwrap_or_default(),
+        cpus_online: os::online_cpus().unwrap_or_default(),
+        cpus_allowed: os::process_allowed_cpus().unwrap_or_default(),
         cpus_isolated: cpu_list("/sys/devices/system/cpu/isolated").unwrap_or_default(),
         cpus_nohz_full: cpu_list("/sys/devices/system/cpu/nohz_full"),
         clocksource: read_trimmed(
@@ -94,7 +94,7 @@ pub fn machine_line(m: &MachineInfo) -> String {
         if v.is_empty() {
             "none".to_string()
         } else {
-            rt_setup::format_cpu_list(v)
+            os::format_cpu_list(v)
         }
     };
     let throttle = match (m.rt_runtime_us, m.rt_period_us) {
@@ -323,7 +323,7 @@ mod tests {
     fn machine_description_matches_the_kernel_files() {
         let m = machine_description();
         let online = std::fs::read_to_string("/sys/devices/system/cpu/online").unwrap();
-        assert_eq!(m.cpus_online, rt_setup::parse_cpu_list(&online).unwrap());
+        assert_eq!(m.cpus_online, os::parse_cpu_list(&online).unwrap());
         assert!(!m.kernel.is_empty());
         let release = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap();
         assert_eq!(m.kernel, release.trim());

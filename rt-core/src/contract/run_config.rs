@@ -31,7 +31,7 @@ pub struct Placement {
     /// SCHED_FIFO priority (None: normal scheduling, as lockstep always is).
     pub priority: Option<u8>,
     /// Real time: hold the PM QoS request `/dev/cpu_dma_latency` = 0 us for the process's life
-    /// (`rt_core::exec::pm_qos`). Files written before the request existed read as false (they held none).
+    /// (`rt_core::os::pm_qos`). Files written before the request existed read as false (they held none).
     #[serde(default)]
     pub pm_qos: bool,
 }

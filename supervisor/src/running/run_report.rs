@@ -9,7 +9,7 @@ use std::path::Path;
 use rt_core::contract::payloads::{ProcessState, StatusV3};
 use rt_core::contract::process_faults::ProcessFaultPlan;
 use rt_core::contract::run_config::RunMode;
-use rt_core::exec::pm_qos::PmQosReport;
+use rt_core::os::pm_qos::PmQosReport;
 
 use super::applied_inputs::AppliedInputs;
 use super::children::ExitSummary;

@@ -1,9 +1,9 @@
 //! `eha doctor`'s items about the kernel and the process's rights: kernel, preemption model, real-time
 //! throttling, SCHED_FIFO, mlockall, CPU affinity, CPUs, isolated CPUs, clocksource, timer slack. Rights are
-//! tried, not guessed: each request is applied in a throwaway thread through [`rt_setup`] and read back from
+//! tried, not guessed: each request is applied in a throwaway thread through [`rt_core::os`] and read back from
 //! the OS (mlockall is process-wide and is undone with munlockall at once).
 
-use rt_core::exec::rt_setup::{self, RtReport, RtRequest, Verdict};
+use rt_core::os::{self, RtReport, RtRequest, Verdict};
 
 use super::measure::MEASURE_STACK_BYTES;
 use super::{item, Item};
@@ -112,7 +112,7 @@ fn try_in_thread(req: RtRequest, undo_mlock: bool) -> Option<RtReport> {
         .name("eha-doctor-try".into())
         .stack_size(MEASURE_STACK_BYTES)
         .spawn(move || {
-            let report = rt_setup::apply_to_current_thread(&req);
+            let report = os::apply_to_current_thread(&req);
             if undo_mlock {
                 // SAFETY: munlockall has no memory-safety preconditions.
                 unsafe { libc::munlockall() };
@@ -191,8 +191,8 @@ pub(super) fn cpus_item(m: &MachineInfo) -> Item {
     let value = format!(
         "{} online ({}), allowed {}",
         m.cpus_online.len(),
-        rt_setup::format_cpu_list(&m.cpus_online),
-        rt_setup::format_cpu_list(&m.cpus_allowed)
+        os::format_cpu_list(&m.cpus_online),
+        os::format_cpu_list(&m.cpus_allowed)
     );
     match m.cpus_online.len() {
         0 => item(
@@ -217,10 +217,10 @@ pub(super) fn isolated_item(m: &MachineInfo, last_cpu: Option<usize>) -> Item {
     let nohz = m
         .cpus_nohz_full
         .as_ref()
-        .map_or_else(|| "n/a".to_string(), |c| rt_setup::format_cpu_list(c));
+        .map_or_else(|| "n/a".to_string(), |c| os::format_cpu_list(c));
     let value = format!(
         "isolated {}, nohz_full {nohz}",
-        rt_setup::format_cpu_list(&m.cpus_isolated)
+        os::format_cpu_list(&m.cpus_isolated)
     );
     if m.cpus_isolated.is_empty() {
         let cpu = last_cpu.map_or_else(|| "its CPU".to_string(), |c| format!("CPU {c}"));
@@ -261,7 +261,7 @@ pub(super) fn clocksource_item(m: &MachineInfo) -> Item {
 }
 
 pub(super) fn timer_slack_item() -> Item {
-    let process = rt_setup::current_timer_slack_ns();
+    let process = os::current_timer_slack_ns();
     let tried = try_in_thread(
         RtRequest {
             timer_slack_ns: Some(1),
@@ -278,7 +278,7 @@ pub(super) fn timer_slack_item() -> Item {
                 "process {process_text}; a thread can set {}, read back {}",
                 s.requested, s.in_effect
             ),
-            Some("real-time threads set 1ns through rt_setup".into()),
+            Some("real-time threads set 1ns through the real-time setup".into()),
         ),
         Some(s) => item(
             "timer_slack",

@@ -4,7 +4,7 @@
 //! nothing spins at SCHED_FIFO.
 
 use latency::{LatencyHist, Summary};
-use rt_core::exec::rt_setup::{self, RtReport, RtRequest, Verdict};
+use rt_core::os::{self, RtReport, RtRequest, Verdict};
 use rt_core::units::Ns;
 use serde::Serialize;
 
@@ -63,8 +63,8 @@ pub(super) fn measure_latency(
         .spawn(move || {
             // Allocated (and prefaulted by LatencyHist::new) before memory is locked and the loop starts.
             let mut hist = LatencyHist::new(HIST_HIGHEST_NS);
-            let rt = rt_setup::apply_to_current_thread(&req);
-            let policy = rt_setup::current_thread_sched_text();
+            let rt = os::apply_to_current_thread(&req);
+            let policy = os::current_thread_sched_text();
             let stats = latency::baseline::bare_loop(period_ns, cycles, &mut hist);
             let locked = rt
                 .step("mlockall")

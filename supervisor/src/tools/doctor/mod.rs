@@ -19,7 +19,7 @@ mod measure;
 mod render;
 mod thresholds;
 
-use rt_core::exec::rt_setup::{self, Verdict};
+use rt_core::os::{self, Verdict};
 use rt_core::units::{parse_duration_ns, Ns};
 use serde::Serialize;
 
@@ -121,7 +121,7 @@ fn parse_args(args: &DoctorArgs) -> Result<(u64, u64), CliError> {
 /// Checks every item and measures the bare loop for `cycles` periods.
 pub fn diagnose(period_ns: u64, cycles: u64) -> DoctorReport {
     let machine = machine_description();
-    let available = rt_setup::available_cpus().unwrap_or_default();
+    let available = os::available_cpus().unwrap_or_default();
     let last_cpu = available.last().copied();
 
     let mut items = vec![
@@ -145,7 +145,7 @@ pub fn diagnose(period_ns: u64, cycles: u64) -> DoctorReport {
     items.push(host::placement_item(last_cpu));
     // Held while the loop is measured, as a run holds it.
     let before = host::cpu_dma_latency_now();
-    let pm_qos = rt_core::exec::pm_qos::PmQos::acquire(true);
+    let pm_qos = rt_core::os::pm_qos::PmQos::acquire(true);
     items.push(host::cpu_dma_latency_item(pm_qos.report(), before));
     let latency = measure::measure_latency(period_ns, cycles, last_cpu);
     drop(pm_qos);

@@ -1,7 +1,7 @@
 //! `eha doctor`'s text output: one verdict line per item, the recommendations with their reasons, and the
 //! summary line.
 
-use rt_core::exec::rt_setup::Verdict;
+use rt_core::os::Verdict;
 
 use super::DoctorReport;
 

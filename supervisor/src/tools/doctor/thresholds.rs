@@ -138,7 +138,7 @@ mod tests {
     use super::super::measure::HIST_HIGHEST_NS;
     use super::*;
     use latency::LatencyHist;
-    use rt_core::exec::rt_setup::{self, RtRequest};
+    use rt_core::os::{self, RtRequest};
 
     fn run_with_max(max_ns: u64, period_ns: u64) -> LatencyRun {
         let mut h = LatencyHist::new(HIST_HIGHEST_NS);
@@ -150,7 +150,7 @@ mod tests {
             elapsed_ns: 2_000_000_000,
             cpu: None,
             policy: "SCHED_OTHER".into(),
-            rt_setup: rt_setup::apply_to_current_thread(&RtRequest::default()),
+            rt_setup: os::apply_to_current_thread(&RtRequest::default()),
             summary: h.summary(),
         }
     }
