@@ -1,5 +1,5 @@
 //! The dq current loops (10 kHz): two PIs on eq. 8-9, the link terms of eq. 6-7 and 10-11 compensated with
-//! the signs PARAMETERS.md corrects, the voltage limited to SVPWM's linear range, anti-windup.
+//! the signs docs/PARAMETERS.md corrects, the voltage limited to SVPWM's linear range, anti-windup.
 //!
 //! - PI (backward-Euler integrator, the form the discrete design of [`crate::gains`] models):
 //!   `I_k = I_{k-1} + Ki T e_k`, `Vs1_k = Kp e_k + I_k`.

@@ -1,12 +1,12 @@
 //! Gain design by pole placement from the controller's nominal model (no gain typed in), and the discrete
 //! models that check the designs with the delays of the real-time exchange.
 //!
-//! The delays (DESIGN.md section 2): the command computed from sample k is applied by the plant over
+//! The delays (docs/DESIGN.md section 2): the command computed from sample k is applied by the plant over
 //! [t_{k+1}, t_{k+2}): one base period of LET transport plus the zero-order hold, 1.5 periods on average. The
 //! discrete model of one current axis is therefore, with the exact ZOH discretisation of the R-L branch,
 //! `i_{k+1} = a i_k + b u_{k-1}`, `a = exp(-R T / L)`, `b = (1 - a) / R`.
 //!
-//! - Current loops (PARAMETERS.md "Control"): first-order design at `wc`, the PI zero cancelling the R-L pole:
+//! - Current loops (docs/PARAMETERS.md "Control"): first-order design at `wc`, the PI zero cancelling the R-L pole:
 //!   `Kp = L wc`, `Ki = R wc` (eq. 8-9: each axis is an R-L branch once the link terms of eq. 10-11 are
 //!   compensated). With the delay above and the backward-Euler integrator of [`crate::current_loop`] the
 //!   closed loop is `z^3 - (1 + a) z^2 + (a + b (Kp + Ki T)) z - b Kp = 0`: a near-cancelled pole close to `a`
@@ -32,13 +32,13 @@ pub const MIN_DECAY_FRACTION: f64 = 0.5;
 /// Design targets: the only numbers typed in are these closed-loop specifications.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DesignTargets {
-    /// Current loop bandwidth (first-order loop), Hz. PARAMETERS.md: 500 Hz.
+    /// Current loop bandwidth (first-order loop), Hz. docs/PARAMETERS.md: 500 Hz.
     pub current_bandwidth_hz: f64,
-    /// Speed loop natural frequency, Hz. PARAMETERS.md: 40 Hz.
+    /// Speed loop natural frequency, Hz. docs/PARAMETERS.md: 40 Hz.
     pub speed_natural_hz: f64,
-    /// Speed loop damping ratio. PARAMETERS.md: 0.7.
+    /// Speed loop damping ratio. docs/PARAMETERS.md: 0.7.
     pub speed_damping: f64,
-    /// Position loop gain on the surface angle, 1/s. PARAMETERS.md: 25 1/s (about 4 Hz).
+    /// Position loop gain on the surface angle, 1/s. docs/PARAMETERS.md: 25 1/s (about 4 Hz).
     pub position_gain_per_s: f64,
     /// Position integral: its zero at `ratio * K`, i.e. `Ki = ratio * K^2`. 0 disables the integral.
     pub position_integral_ratio: f64,
@@ -212,7 +212,7 @@ pub fn design(nominal: &NominalModel, targets: &DesignTargets) -> Result<Gains, 
     })
 }
 
-/// Current PI per axis: `Kp = L wc`, `Ki = R wc` (PARAMETERS.md), checked with the 1.5-period delay.
+/// Current PI per axis: `Kp = L wc`, `Ki = R wc` (docs/PARAMETERS.md), checked with the 1.5-period delay.
 pub fn design_current(
     nominal: &NominalModel,
     bandwidth_hz: f64,
@@ -694,7 +694,7 @@ mod tests {
 
     #[test]
     fn a_continuous_1khz_speed_design_with_the_one_tick_delay_is_refused() {
-        // PARAMETERS.md: a continuous design much faster than the 1 kHz loop allows fails with the delay.
+        // docs/PARAMETERS.md: a continuous design much faster than the 1 kHz loop allows fails with the delay.
         let t = DesignTargets {
             speed_natural_hz: 400.0,
             ..DesignTargets::default()
@@ -746,7 +746,7 @@ mod tests {
         assert!(y[2] > 10.0);
         let unit: Vec<f64> = y.iter().map(|v| (v - 10.0) / 20.0).collect();
         let peak = unit.iter().cloned().fold(f64::MIN, f64::max);
-        // PARAMETERS.md: 2.5 % overshoot; 90 % between samples 4 and 5 (0.44 ms).
+        // docs/PARAMETERS.md: 2.5 % overshoot; 90 % between samples 4 and 5 (0.44 ms).
         assert!(peak > 1.015 && peak < 1.035, "{peak}");
         assert!(unit[4] < 0.9 && unit[5] > 0.9, "{:?}", &unit[..8]);
         assert!((unit[59] - 1.0).abs() < 2e-3);

@@ -1,7 +1,7 @@
 //! The EHA controller: the seed paper's cascade (position -> speed -> dq currents), designed by pole
 //! placement from the controller's own nominal model, with SVPWM and sensor monitors.
 //!
-//! - [`nominal`]: the controller's nominal model of the plant (PARAMETERS.md defaults);
+//! - [`nominal`]: the controller's nominal model of the plant (docs/PARAMETERS.md defaults);
 //! - [`transforms`]: power-invariant Clarke / Park;
 //! - [`gains`]: the pole-placement designs, their discrete checks with the LET delays, and the discrete
 //!   model of the current loop the measured response is compared against;
@@ -10,7 +10,7 @@
 //! - [`monitors`]: plausibility, staleness, overcurrent, overspeed -> latched fault codes, policy as data;
 //! - [`controller`]: the 10 kHz tick; [`signals`]: its input and output; [`config`]: its configuration.
 //!
-//! Transcendental functions come from `libm` (bit-reproducible across machines, DESIGN.md section 2).
+//! Transcendental functions come from `libm` (bit-reproducible across machines, docs/DESIGN.md section 2).
 
 pub mod config;
 pub mod controller;

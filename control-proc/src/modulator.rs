@@ -2,7 +2,7 @@
 //! command takes to reach the machine.
 //!
 //! The command computed from the sample of tick k (rotor at theta_k) is applied, with Ka, Kb, Kc held, over
-//! [t_{k+1}, t_{k+2}) (one tick of LET transport and the zero-order hold, DESIGN.md section 2). Over that
+//! [t_{k+1}, t_{k+2}) (one tick of LET transport and the zero-order hold, docs/DESIGN.md section 2). Over that
 //! interval a voltage vector fixed in the stator frame is seen in the rotor frame turning by `-omega_e T`; its
 //! average is the vector at the interval's mid-point, theta_k + 1.5 omega_e T, shortened by
 //! `sinc(omega_e T / 2)`. So the inverse Park transform uses the angle advanced by 1.5 periods of electrical

@@ -1,4 +1,4 @@
-//! The controller's monitors (DESIGN.md section 4, controller layer): sensor range and rate plausibility,
+//! The controller's monitors (docs/DESIGN.md section 4, controller layer): sensor range and rate plausibility,
 //! staleness, overcurrent, overspeed, and a few cross-checks, each answered by a latched [`FaultCode`].
 //!
 //! Policy is data: every condition is evaluated into a fixed table `(FaultCode, violated)`, and the

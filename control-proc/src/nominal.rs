@@ -1,9 +1,9 @@
 //! The controller's own nominal model of the EHA: the numbers its gains are designed from and its feed-forwards
 //! use. A scenario may set them apart from the plant's true parameters (robustness studies), so the controller
-//! never reads the plant's parameters directly. `Default` holds PARAMETERS.md's values; the lead maps the
+//! never reads the plant's parameters directly. `Default` holds docs/PARAMETERS.md's values; the lead maps the
 //! parameter file onto this struct.
 //!
-//! Conventions (PARAMETERS.md): power-invariant (Concordia) dq frame, so `km` is `sqrt(3/2) psi_pm` and the
+//! Conventions (docs/PARAMETERS.md): power-invariant (Concordia) dq frame, so `km` is `sqrt(3/2) psi_pm` and the
 //! current limit is a limit on `|Idq|`; speeds are mechanical unless a name says `elec`.
 
 use std::f64::consts::PI;
@@ -72,7 +72,7 @@ pub struct NominalModel {
 }
 
 impl Default for NominalModel {
-    /// PARAMETERS.md's default set.
+    /// docs/PARAMETERS.md's default set.
     fn default() -> Self {
         let bore_m = 0.100;
         let rod_m = 0.050;
@@ -146,7 +146,7 @@ impl NominalModel {
         self.slow_period_ns as f64 * 1e-9
     }
 
-    /// Jack position (m) for an elevator angle (rad): x = r sin(theta - theta_n) (PARAMETERS.md geometry).
+    /// Jack position (m) for an elevator angle (rad): x = r sin(theta - theta_n) (docs/PARAMETERS.md geometry).
     pub fn jack_position_m(&self, theta_rad: f64) -> f64 {
         self.lever_arm_m * libm::sin(theta_rad - self.lever_neutral_rad)
     }
@@ -247,7 +247,7 @@ mod tests {
         assert!((m.torque_constant_nm_per_a() - 0.1432).abs() < 1e-9);
         // 10000 rpm = 1047.2 rad/s.
         assert!((m.omega_max_rad_s() - 1047.1976).abs() < 1e-3);
-        // No-load rod speed at 10000 rpm: 0.136 m/s (PARAMETERS.md checks).
+        // No-load rod speed at 10000 rpm: 0.136 m/s (docs/PARAMETERS.md checks).
         let v = m.omega_max_rad_s() / m.pump_rad_per_m();
         assert!((v - 0.1358).abs() < 5e-4, "{v}");
         // Torque clamp through eq. 12 is the binding limit: 30 / 0.1432 = 209.5 A < 210 A.

@@ -3,7 +3,7 @@
 //!
 //! As on the paper's bench it closes by default on the jack position sensor (rod relative to body): the
 //! measured jack position is turned into the angle it means through the lever kinematics
-//! `x = r sin(theta - theta_n)` (PARAMETERS.md geometry), so the gain K = 25 1/s acts on the surface angle
+//! `x = r sin(theta - theta_n)` (docs/PARAMETERS.md geometry), so the gain K = 25 1/s acts on the surface angle
 //! exactly, at every deflection. [`PositionFeedback::SurfaceAngle`] closes on the surface angle sensor instead.
 //! Under load the surface then sits off its set point by the compliance of anchorage and transmission, which
 //! the jack sensor does not see: physics, reported by whoever records both, not hidden here.
@@ -21,7 +21,7 @@
 //!   the transient of a step), and the output is not saturated in the direction the error pushes (no wind-up
 //!   during the rate-limited slew). It is held within a fraction of the maximum surface rate.
 //!
-//! Sign conventions assumed from PARAMETERS.md: positive pump speed feeds chamber 1, which extends the jack
+//! Sign conventions assumed from docs/PARAMETERS.md: positive pump speed feeds chamber 1, which extends the jack
 //! (+x), which deflects the surface positively; leakage flows from the high-pressure chamber to the other.
 
 use crate::gains::PositionGains;
@@ -316,7 +316,7 @@ mod tests {
 
     #[test]
     fn no_leakage_error_and_no_windup_in_the_slew() {
-        // P only, no feed-forward: the leakage error of PARAMETERS.md (about 0.02 deg at 70 bar) remains.
+        // P only, no feed-forward: the leakage error of docs/PARAMETERS.md (about 0.02 deg at 70 bar) remains.
         let n = NominalModel::default();
         let g = design(
             &n,

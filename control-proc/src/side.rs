@@ -4,7 +4,7 @@
 //!
 //! It knows nothing about processes or clocks: a caller hands it the sample of tick k and gets u_k back.
 //!
-//! The controller layer of the interlock (DESIGN.md section 4) lives here too, as a function of the tick,
+//! The controller layer of the interlock (docs/DESIGN.md section 4) lives here too, as a function of the tick,
 //! the inputs and the scenario only, so in-process, lockstep and real-time runs agree:
 //! - the monitors' stale-sample threshold is the scenario's `interlock.stale_sample_ticks`;
 //! - loss of command (`loss_of_command`): the set point is NaN on the planned ticks and the

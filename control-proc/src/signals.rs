@@ -4,7 +4,7 @@
 use crate::monitors::FaultCode;
 use crate::svpwm::Duty;
 
-/// One sensor sample (DESIGN.md section 3, `sensors`), plus the set point for this tick. SI units; angles in
+/// One sensor sample (docs/DESIGN.md section 3, `sensors`), plus the set point for this tick. SI units; angles in
 /// radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorInput {
@@ -35,7 +35,7 @@ pub struct SensorInput {
     pub setpoint_elevator_rad: f64,
 }
 
-/// The controller's answer to one sample (DESIGN.md section 3, `commands`), with the internals the records
+/// The controller's answer to one sample (docs/DESIGN.md section 3, `commands`), with the internals the records
 /// hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandOutput {

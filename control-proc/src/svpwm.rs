@@ -1,7 +1,7 @@
 //! Space-vector PWM by min-max (zero-sequence) injection: switching functions Ka, Kb, Kc in [0, 1] from the
 //! voltage reference and the measured bus voltage.
 //!
-//! The inverter (paper eq. 5, PARAMETERS.md): `[Van Vbn Vcn] = E/3 [[2,-1,-1],[-1,2,-1],[-1,-1,2]] [Ka Kb Kc]`.
+//! The inverter (paper eq. 5, docs/PARAMETERS.md): `[Van Vbn Vcn] = E/3 [[2,-1,-1],[-1,2,-1],[-1,-1,2]] [Ka Kb Kc]`.
 //! Any common offset of the K's cancels there, so with the phase references `v_x` (zero sum) and the offset
 //! `v0 = -(max + min) / 2`, `Kx = 1/2 + (v_x + v0) / E` reproduces `Vxn = v_x` exactly as long as
 //! `max - min <= E`: for a balanced set of peak `V` that is `sqrt(3) V <= E`, i.e. `|Vdq| <= E / sqrt(2)`

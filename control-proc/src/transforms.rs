@@ -1,4 +1,4 @@
-//! Clarke and Park transforms, power-invariant (Concordia), the plant's convention (PARAMETERS.md).
+//! Clarke and Park transforms, power-invariant (Concordia), the plant's convention (docs/PARAMETERS.md).
 //!
 //! Definitions (theta = electrical angle of the d axis from the phase-a axis, q leads d by 90 deg):
 //! - Clarke: `[alpha, beta] = sqrt(2/3) [[1, -1/2, -1/2], [0, sqrt(3)/2, -sqrt(3)/2]] [a, b, c]`;

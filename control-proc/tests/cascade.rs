@@ -192,7 +192,7 @@ fn position_integral_does_not_wind_up_in_the_saturated_slew() {
 
 #[test]
 fn p_only_loop_leaves_the_leakage_error_the_design_removes() {
-    // PARAMETERS.md: a P-only loop leaves about 0.02 deg at 70 bar. Without feed-forward and integral the
+    // docs/PARAMETERS.md: a P-only loop leaves about 0.02 deg at 70 bar. Without feed-forward and integral the
     // error shows; with the defaults it is gone (first test).
     let mut cfg = ControllerConfig {
         leakage_feedforward: false,

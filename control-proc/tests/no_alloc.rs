@@ -1,4 +1,4 @@
-//! The controller's tick allocates nothing (DESIGN.md section 8): a counting global allocator over the
+//! The controller's tick allocates nothing (docs/DESIGN.md section 8): a counting global allocator over the
 //! system one counts the allocations made on this thread while the closed loop runs.
 
 mod common;

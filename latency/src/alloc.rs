@@ -1,4 +1,4 @@
-//! A counting global allocator, to prove a loop allocates nothing (DESIGN.md section 8).
+//! A counting global allocator, to prove a loop allocates nothing (docs/DESIGN.md section 8).
 //!
 //! Install it in a binary or test crate with
 //! `#[global_allocator] static A: latency::alloc::CountingAlloc = latency::alloc::CountingAlloc;`

@@ -1,5 +1,5 @@
 //! The bare timer loop (cyclictest's method) and the two clock calls it shares with the
-//! executor's monotonic clock, so both loops measure through the same syscalls (DESIGN.md
+//! executor's monotonic clock, so both loops measure through the same syscalls (docs/DESIGN.md
 //! section 8: the executor's wake-up latency is judged against this loop, in the same run).
 //!
 //! Unlike cyclictest, periods skipped because the loop woke after the next release are counted

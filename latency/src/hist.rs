@@ -1,4 +1,4 @@
-//! A preallocated latency histogram in nanoseconds (DESIGN.md section 5).
+//! A preallocated latency histogram in nanoseconds (docs/DESIGN.md section 5).
 //!
 //! Wraps `hdrhistogram::Histogram<u64>` with lowest discernible value 1 ns, 3 significant digits
 //! and auto-resize off, so every byte is allocated (and touched) in [`LatencyHist::new`] and

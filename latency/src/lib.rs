@@ -1,4 +1,4 @@
-//! Loop-latency measurement for the EHA emulator (DESIGN.md sections 5 and 8).
+//! Loop-latency measurement for the EHA emulator (docs/DESIGN.md sections 5 and 8).
 //!
 //! - [`hist::LatencyHist`]: a preallocated HdrHistogram of nanoseconds. Recording never allocates,
 //!   outliers are never dropped (values above the range are clamped and counted) and missed periods

@@ -1,4 +1,4 @@
-//! The per-cycle timing record and a fixed-capacity ring of them (DESIGN.md section 5).
+//! The per-cycle timing record and a fixed-capacity ring of them (docs/DESIGN.md section 5).
 //!
 //! One [`CycleRecord`] per executed tick: when it was released, when the loop woke, when its work
 //! ended, and flags saying how the tick came about. [`CycleRing`] keeps the most recent ones in

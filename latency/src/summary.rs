@@ -1,4 +1,4 @@
-//! The figures every report prints for one latency histogram, tails first (DESIGN.md section 5).
+//! The figures every report prints for one latency histogram, tails first (docs/DESIGN.md section 5).
 
 use serde::Serialize;
 

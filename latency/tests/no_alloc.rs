@@ -1,4 +1,4 @@
-//! Counting proof (DESIGN.md section 8): recording allocates nothing.
+//! Counting proof (docs/DESIGN.md section 8): recording allocates nothing.
 //!
 //! This test binary installs the counting allocator; each test counts the allocations of its own
 //! thread around one million calls.

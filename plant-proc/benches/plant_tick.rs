@@ -1,5 +1,5 @@
 //! Cost of one plant tick (100 us of physics, every substep) and of its parts, against the goal of 1 % of the
-//! period (DESIGN.md section 8). `cargo bench -p plant-proc`.
+//! period (docs/DESIGN.md section 8). `cargo bench -p plant-proc`.
 //!
 //! - `tick/*`: one `Plant::tick` at the default step (2 RK4 substeps = 8 rate evaluations + the sensor
 //!   sample), holding 13.5 deg in the paper's case (5000 m, 500 km/h) or slewing at 10000 rpm;

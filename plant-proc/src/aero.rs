@@ -1,4 +1,4 @@
-//! Aerodynamic hinge load on the elevator, paper eq. 14-19 with the errata of PARAMETERS.md.
+//! Aerodynamic hinge load on the elevator, paper eq. 14-19 with the errata of docs/PARAMETERS.md.
 //!
 //! - Aspect ratio lambda = L^2 / S with S = L C0 (rectangular surface).
 //! - Lifting-line coefficients: Cz = 2 pi theta lambda / (2 + lambda) (theta in rad, Cz carries the sign of
@@ -126,7 +126,7 @@ mod tests {
 
     #[test]
     fn hinge_torque_table_of_parameters_md_to_0_1_percent() {
-        // PARAMETERS.md, hinge torque at 13.5 deg in kN m (rows altitude, columns km/h). The table is printed
+        // docs/PARAMETERS.md, hinge torque at 13.5 deg in kN m (rows altitude, columns km/h). The table is printed
         // to 2 decimals: the tolerance is 0.1 % or the rounding of the printed value, whichever is larger.
         let speeds = [200.0, 300.0, 400.0, 500.0, 600.0, 700.0, 800.0];
         let table = [

@@ -1,7 +1,7 @@
 //! Air density against altitude, paper eq. 17: rho(Z) = rho(0) (20000 - Z) / (20000 + Z).
 //!
 //! The paper states the law valid to 10 km; its operating range goes to 11 km, where the law is about 2 %
-//! below the ISA (PARAMETERS.md). The accepted range (0 .. `aero.altitude_max_m`) is the caller's business:
+//! below the ISA (docs/PARAMETERS.md). The accepted range (0 .. `aero.altitude_max_m`) is the caller's business:
 //! this function only needs the denominator away from zero and returns a negative density above 20 km.
 
 use rt_core::contract::params::AeroParams;
@@ -22,7 +22,7 @@ mod tests {
     fn isa_check_points() {
         let a = EhaParams::nominal().aero;
         assert_eq!(density_kg_m3(&a, 0.0), 1.225);
-        // PARAMETERS.md: 0.735 kg/m3 at 5 km (ISA 0.7364).
+        // docs/PARAMETERS.md: 0.735 kg/m3 at 5 km (ISA 0.7364).
         assert!((density_kg_m3(&a, 5000.0) - 0.735).abs() < 1e-12);
         // 1.225 * 9000 / 31000 at 11 km.
         assert!((density_kg_m3(&a, 11000.0) - 0.355_645_161_290_322_6).abs() < 1e-12);

@@ -1,4 +1,4 @@
-//! The plant faults of the PARAMETERS.md catalogue: every physical and sensor fault, injectable at a tick with
+//! The plant faults of the docs/FAULTS.md catalogue: every physical and sensor fault, injectable at a tick with
 //! a magnitude, cleared by kind. Each kind has a stable snake_case name (scenario files name them) and a
 //! documented magnitude with its unit and valid range.
 //!
@@ -40,7 +40,7 @@ use std::str::FromStr;
 
 macro_rules! plant_faults {
     ($($variant:ident => $name:literal,)*) => {
-        /// A plant fault kind of the PARAMETERS.md catalogue.
+        /// A plant fault kind of the docs/FAULTS.md catalogue.
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
         pub enum PlantFault {
             $($variant,)*

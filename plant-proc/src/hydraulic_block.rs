@@ -146,7 +146,7 @@ mod tests {
             check_valve_flow_m3_s(&h, 5e5, CheckValveState::StuckClosed),
             0.0
         );
-        // Time constant of a chamber refilled through an open valve: about 0.1 ms (PARAMETERS.md).
+        // Time constant of a chamber refilled through an open valve: about 0.1 ms (docs/PARAMETERS.md).
         let a = EhaParams::nominal().jack.area_m2();
         let v = 0.12e-3 + a * 0.07;
         let tau =

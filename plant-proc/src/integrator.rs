@@ -1,4 +1,4 @@
-//! Fixed-step integration, kept apart from the models (DESIGN.md section 6): classic fourth-order Runge-Kutta
+//! Fixed-step integration, kept apart from the models (docs/DESIGN.md section 6): classic fourth-order Runge-Kutta
 //! over any [`StateVector`]. Every operation is a fixed sequence of IEEE additions and multiplications, so
 //! the same state, step and rates give the same bits on every machine.
 

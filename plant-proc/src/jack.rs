@@ -136,7 +136,7 @@ mod tests {
         assert_eq!(v1, v2);
         assert!((v1 - (0.12e-3 + j.area_m2 * 0.07)).abs() < 1e-15);
         // Oil column stiffness at mid-stroke 2 beta A^2 / V: with transmission and anchorage in series,
-        // about 5.2e7 N/m (PARAMETERS.md).
+        // about 5.2e7 N/m (docs/PARAMETERS.md).
         let k_oil = 2.0 * 700e6 * j.area_m2 * j.area_m2 / v1;
         let k = 1.0 / (1.0 / k_oil + 1.0 / 3.0e8 + 1.0 / 2.0e8);
         assert!((k - 5.2e7).abs() < 0.2e7, "{k}");

@@ -2,7 +2,7 @@
 //! pure `rates = f(state, inputs, params)` (PMSM, inverter, DC bus, pump, hydraulic block, jack, linkage,
 //! elevator, aerodynamic load, atmosphere); a fixed-step integrator kept apart from the models; sensors and
 //! plant faults; [`plant::Plant`] composes them and advances one tick at a time. The code knows nothing about
-//! processes or clocks (DESIGN.md section 6). Transcendental functions come from `libm` (DESIGN.md section 2,
+//! processes or clocks (docs/DESIGN.md section 6). Transcendental functions come from `libm` (docs/DESIGN.md section 2,
 //! contract 4).
 
 pub mod aero;

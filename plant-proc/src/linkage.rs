@@ -1,6 +1,6 @@
 //! Control gear (lever) and transmission compliance between the jack rod and the surface (paper figure 11).
 //!
-//! Lever kinematics of PARAMETERS.md: the lever's end moves along the jack axis by `x = r sin(theta -
+//! Lever kinematics of docs/PARAMETERS.md: the lever's end moves along the jack axis by `x = r sin(theta -
 //! theta_n)`, `theta_n` the neutral angle (lever perpendicular to the jack); effective arm
 //! `r_eff = r cos(theta - theta_n)`. The transmission is a spring-damper between the rod and that point:
 //! `F = k (x_rod - x_lever) + c (v_rod - r_eff omega)`, positive when it pushes the surface towards positive

@@ -1,4 +1,4 @@
-//! The power-invariant (Concordia) Clarke-Park transform, the convention of PARAMETERS.md under which the
+//! The power-invariant (Concordia) Clarke-Park transform, the convention of docs/PARAMETERS.md under which the
 //! paper's eq. 1-4 are power-consistent: `va ia + vb ib + vc ic = vd id + vq iq` for zero-sequence-free
 //! quantities, `|Vdq| = sqrt(3/2) V_phase_peak`.
 //!

@@ -6,7 +6,7 @@
 //! chambers; the jack's force drives the rod and body, the transmission compliance and the lever turn the
 //! elevator, which carries the aerodynamic hinge torque (eq. 14-19) at the tick's flight condition.
 //!
-//! [`Plant::tick`] holds the inputs over the tick (zero-order hold, the LET contract of DESIGN.md section 2)
+//! [`Plant::tick`] holds the inputs over the tick (zero-order hold, the LET contract of docs/DESIGN.md section 2)
 //! and runs `integrator.substeps_per_tick` RK4 substeps; discrete states (the chopper's hysteresis, the
 //! open-phase projection) change only between substeps. The switching model of the inverter instead stops
 //! the integrator on every carrier edge. No allocation, I/O or lock happens in a tick.

@@ -2,7 +2,7 @@
 //! trimmed plant, the scenario's flight condition and fault schedule, the logical-execution-time rule for
 //! commands, and the plant's half of the trace row.
 //!
-//! LET (DESIGN.md section 2): at tick k the plant's sample y_k is the state at t_k; the command applied over
+//! LET (docs/DESIGN.md section 2): at tick k the plant's sample y_k is the state at t_k; the command applied over
 //! [t_k, t_{k+1}) is u_{k-1}, the controller's answer to y_{k-1}. When u_{k-1} has not arrived the plant holds
 //! the newest older command (zero-order hold) and counts a *late command*. A fault scheduled at tick k acts
 //! on the physics from t_k on (the interval [t_k, t_{k+1}) is the first it changes); the first sample that

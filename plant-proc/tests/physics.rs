@@ -1,4 +1,4 @@
-//! Plant-level physics against the independent numbers of PARAMETERS.md (issue 3's test list). Every expected
+//! Plant-level physics against the independent numbers of docs/PARAMETERS.md. Every expected
 //! value is computed here from the parameter values and first principles, not read back from the model.
 
 use plant_proc::{Inputs, Plant};
@@ -68,7 +68,7 @@ fn static_balance_in_the_paper_case() {
             "{d}: {}",
             deg(x.theta_el_rad)
         );
-        // About 44 A to hold 13.5 deg (PARAMETERS.md).
+        // About 44 A to hold 13.5 deg (docs/PARAMETERS.md).
         if d == 13.5 {
             assert!((x.isq_a - 44.0).abs() < 1.0, "isq {}", x.isq_a);
         }

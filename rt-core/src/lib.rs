@@ -1,6 +1,6 @@
 //! Real-time core of the EHA emulator.
 //!
-//! Two modules that never import each other (DESIGN.md section 6):
+//! Two modules that never import each other (docs/DESIGN.md section 6):
 //! - [`exec`]: the periodic executor. It knows nothing about the EHA: clocks (monotonic or logical), periodic
 //!   release in integer nanoseconds, rate groups, overrun and stall policies, per-cycle timing records.
 //! - [`contract`]: what the processes agree on: payload types, channel names, parameter and scenario types.

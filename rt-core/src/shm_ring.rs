@@ -1,5 +1,5 @@
 //! Record rings: fixed-length `f64` rows in plain shared memory, one writer (a real-time process) and one
-//! reader (the supervisor), DESIGN.md section 5.
+//! reader (the supervisor), docs/DESIGN.md section 5.
 //!
 //! A real-time loop does no I/O and takes no locks, so its records (one row per tick: the tick number and
 //! the process's trace columns) go into a ring that the supervisor creates, owns and drains while the run
@@ -11,7 +11,7 @@
 //! The writer never blocks and never overwrites a row the reader has not consumed: when the ring is full
 //! (`written - read == capacity_rows`) the *new* row is dropped and counted in `dropped`. So every row that
 //! was accepted is eventually read, even if the writer dies right after, and every loss is counted where the
-//! supervisor can report it. The caller sizes the ring in seconds of records (DESIGN.md section 5); a
+//! supervisor can report it. The caller sizes the ring in seconds of records (docs/DESIGN.md section 5); a
 //! nominal run drops nothing.
 //!
 //! # File layout (native byte order; version [`RING_VERSION`])

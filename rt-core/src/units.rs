@@ -1,6 +1,6 @@
 //! Durations written as the CLI and the scenario files write them: `100us`, `500ms`, `10s`, `1h`.
 //!
-//! Every duration is an integer number of nanoseconds (DESIGN.md section 1: all periods are integer ns). A
+//! Every duration is an integer number of nanoseconds (docs/DESIGN.md section 1: all periods are integer ns). A
 //! fractional value (`0.5s`, `2.5ms`) is accepted when it is an exact number of nanoseconds.
 
 use std::fmt;

@@ -1,4 +1,4 @@
-//! Counting proof (DESIGN.md section 8): the channel layer allocates nothing of its own on the send and
+//! Counting proof (docs/DESIGN.md section 8): the channel layer allocates nothing of its own on the send and
 //! receive paths. iceoryx2 0.10 makes one heap allocation per loan (the reference-counted state of the loaned
 //! chunk); it is measured here on a raw iceoryx2 publisher and reported separately, and our `send` must cost
 //! exactly that and nothing more.

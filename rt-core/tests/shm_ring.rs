@@ -1,4 +1,4 @@
-//! Record rings (DESIGN.md section 5): rows arrive intact and in order across threads and processes, a full
+//! Record rings (docs/DESIGN.md section 5): rows arrive intact and in order across threads and processes, a full
 //! ring drops the new rows and counts them, rows survive the writer's death, bad files are errors, `push`
 //! allocates nothing, and stale rings of dead creators are removed.
 //!

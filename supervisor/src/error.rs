@@ -1,4 +1,4 @@
-//! Errors of the `eha` CLI and the exit codes of DESIGN.md section 7.
+//! Errors of the `eha` CLI and the exit codes of docs/DESIGN.md section 7.
 //!
 //! 0 ran and met its expectations; 1 ran and did not; 2 invalid input (the message names the file or flag,
 //! the field and the valid range); 3 infrastructure failure.

@@ -1,7 +1,7 @@
 //! `eha-control`: the controller process. Started by `eha run`, which writes its run configuration.
 //!
 //! Reads top to bottom: arguments, the controller (trimmed at the plant's trim, handed over bit for bit),
-//! real-time setup, channels, start, loop, exit. The controller is released by the plant's sample (DESIGN.md
+//! real-time setup, channels, start, loop, exit. The controller is released by the plant's sample (docs/DESIGN.md
 //! section 2): the plant publishes y_k and notifies `sample-ready`; the controller, blocked on it (`ppoll`
 //! with a CLOCK_MONOTONIC deadline), wakes, takes the newest sample, computes u_k and publishes it. In real
 //! time it runs above the plant on the plant's CPU, so it preempts the plant at the notification. The cycle

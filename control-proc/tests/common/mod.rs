@@ -1,7 +1,7 @@
 //! A small plant for the controller's closed-loop tests, written independently of the controller's code
 //! (its own Park transform, its own inverter equation): PMSM in dq (paper eq. 1-4) fed from the inverter's
 //! switching functions, the motor-pump inertia, a lumped oil column (differential pressure), the surface
-//! on the lever with its hinge friction, the aerodynamic hinge torque of PARAMETERS.md (paper eq. 19).
+//! on the lever with its hinge friction, the aerodynamic hinge torque of docs/PARAMETERS.md (paper eq. 19).
 //! RK4 with 20 substeps per 100 us tick. The LET exchange is modelled by the caller: the command computed
 //! from sample k is applied over [t_{k+1}, t_{k+2}).
 #![allow(dead_code)]
@@ -77,7 +77,7 @@ impl Default for PlantParams {
 }
 
 impl PlantParams {
-    /// Hinge torque magnitude with the sign of theta (PARAMETERS.md, paper eq. 19), N m.
+    /// Hinge torque magnitude with the sign of theta (docs/PARAMETERS.md, paper eq. 19), N m.
     pub fn hinge_torque(&self, theta: f64) -> f64 {
         let s = self.span * self.chord;
         let lambda = self.span * self.span / s;

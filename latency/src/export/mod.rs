@@ -1,4 +1,4 @@
-//! File formats for latency histograms (DESIGN.md section 5), each with a reader for round trips:
+//! File formats for latency histograms (docs/DESIGN.md section 5), each with a reader for round trips:
 //!
 //! - [`percentiles`]: HdrHistogram's `outputPercentileDistribution` text, in microseconds;
 //! - [`interval_log`]: HdrHistogram interval logs (compressed V2), one tagged line per interval;

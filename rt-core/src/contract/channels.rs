@@ -1,4 +1,4 @@
-//! The channels of DESIGN.md section 3 and their service names: `eha/<run-id>/sensors`, `.../commands`,
+//! The channels of docs/DESIGN.md section 3 and their service names: `eha/<run-id>/sensors`, `.../commands`,
 //! `.../status/plant`, `.../status/control`, `.../interlock`, `.../telemetry`.
 //!
 //! Runs are isolated by the run id in the service names, with iceoryx2's default configuration, so the
@@ -195,7 +195,7 @@ impl fmt::Display for Channel {
     }
 }
 
-/// The event services of a run (DESIGN.md section 3): notifications without payload that release a waiter.
+/// The event services of a run (docs/DESIGN.md section 3): notifications without payload that release a waiter.
 /// A notification is a hint, never a count: notifications coalesce while one is pending, so the waiter always
 /// looks at the data channel after it wakes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

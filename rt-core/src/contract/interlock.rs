@@ -1,4 +1,4 @@
-//! The safety interlock of DESIGN.md section 4 as data: the policy (thresholds per layer, grace period,
+//! The safety interlock of docs/DESIGN.md section 4 as data: the policy (thresholds per layer, grace period,
 //! re-arm), the latch every layer keeps, the plant's command watchdog, the supervisor's overrun policy, and
 //! the attribution of a trip. Decisions are pure functions of what a layer observed, so a test can
 //! enumerate them ([`attribute`], [`CommandWatchdog::observe`], [`OverrunMonitor::observe`]); the processes
@@ -221,7 +221,7 @@ impl Latch {
     }
 }
 
-/// The plant's command watchdog (DESIGN.md section 4): tick j is late when u_{j-1} is missing; the watchdog
+/// The plant's command watchdog (docs/DESIGN.md section 4): tick j is late when u_{j-1} is missing; the watchdog
 /// arms at the first command received and trips at the N-th consecutive late tick: fault_tick = the first
 /// late tick, trip_tick = fault_tick + N - 1. It allocates nothing and makes no call: it runs in the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -352,7 +352,7 @@ impl OverrunMonitor {
     }
 }
 
-/// What a trip is attributed to (DESIGN.md section 4).
+/// What a trip is attributed to (docs/DESIGN.md section 4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Hash, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum Attribution {

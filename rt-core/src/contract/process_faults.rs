@@ -1,5 +1,5 @@
-//! The process and timing faults of the PARAMETERS.md catalogue (and the loss of command, which the
-//! controller's set-point source suffers), each with its logical twin (DESIGN.md section 2).
+//! The process and timing faults of the docs/FAULTS.md catalogue (and the loss of command, which the
+//! controller's set-point source suffers), each with its logical twin (docs/DESIGN.md section 2).
 //!
 //! In real time the supervisor delivers the real fault at tick k's wall-clock time (SIGKILL, SIGSTOP /
 //! SIGCONT) or the process that owns the channel end does it itself on the scheduled ticks (an overrun by

@@ -1,7 +1,7 @@
 //! The clock abstraction: the same loop code runs on the monotonic clock (real time) and on a logical clock
 //! advanced by the program (lockstep, in-process and tests).
 //!
-//! Only CLOCK_MONOTONIC is read for timing (DESIGN.md section 1): a step of the wall clock cannot matter.
+//! Only CLOCK_MONOTONIC is read for timing (docs/DESIGN.md section 1): a step of the wall clock cannot matter.
 
 use std::cell::Cell;
 

@@ -1,6 +1,6 @@
 //! The follower: a loop released by its leader's samples instead of a timer (the controller, released by
 //! the plant's `sample-ready` notification, as a drive's current loop is started by its ADC's
-//! end-of-conversion interrupt; DESIGN.md section 2).
+//! end-of-conversion interrupt; docs/DESIGN.md section 2).
 //!
 //! The follower waits through a [`SampleSource`] (a data queue plus a blocking wait with an absolute
 //! deadline), so the same code runs on the monotonic clock over iceoryx2 and on a logical clock in tests. It

@@ -1,4 +1,4 @@
-//! The periodic executor. It knows nothing about the EHA (DESIGN.md section 6).
+//! The periodic executor. It knows nothing about the EHA (docs/DESIGN.md section 6).
 //!
 //! - [`clock`]: the clock abstraction, monotonic (CLOCK_MONOTONIC, clock_nanosleep TIMER_ABSTIME) or logical.
 //! - [`schedule`]: all period, release, rate-group, overrun and stall arithmetic, in one place.

@@ -2,7 +2,7 @@
 //!
 //! Tick `k` releases at `anchor + phase + k * period`. A tick woken at least one full period after its
 //! release is a *stall*; what happens then is a named [`StallPolicy`], and [`decide`] turns (policy, release,
-//! wake) into a [`Decision`]: plain data that a test can enumerate (DESIGN.md section 2):
+//! wake) into a [`Decision`]: plain data that a test can enumerate (docs/DESIGN.md section 2):
 //!
 //! | policy | ticks run | counted | anchor |
 //! |---|---|---|---|
@@ -73,7 +73,7 @@ impl Timeline {
     }
 }
 
-/// The default phase offset of a process: a fifth of the period (20 us at 10 kHz, DESIGN.md section 1). The
+/// The default phase offset of a process: a fifth of the period (20 us at 10 kHz, docs/DESIGN.md section 1). The
 /// controller uses it; the plant defines the timeline and runs at offset 0.
 pub fn default_phase_ns(period_ns: u64) -> u64 {
     period_ns / 5

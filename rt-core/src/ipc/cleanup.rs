@@ -1,7 +1,7 @@
 //! Housekeeping: removing what killed processes left behind, and listing a run's services and the nodes.
 //!
 //! iceoryx2 0.10 finds a dead node only when someone lists the nodes (`Node::list`, which checks each node's
-//! monitor lock: about 1200 allocations and 0.1-0.2 ms with one node on this VM, more with more nodes). So
+//! monitor lock: about 1200 allocations and 0.1-0.2 ms with one node on the 2-core development VM, more with more nodes). So
 //! these calls belong to the supervisor and to `eha clean`, never to a real-time loop. A stopped (SIGSTOP)
 //! or hung process stays "alive" here: only heartbeat deadlines catch it.
 //!

@@ -1,4 +1,4 @@
-//! The event services (`sample-ready`, `command-ready`, DESIGN.md sections 2 and 3): a [`EventNotifier`]
+//! The event services (`sample-ready`, `command-ready`, docs/DESIGN.md sections 2 and 3): a [`EventNotifier`]
 //! that releases the peer after a publication, and an [`EventListener`] that blocks until a notification,
 //! a deadline or a signal.
 //!

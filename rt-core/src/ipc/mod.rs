@@ -1,4 +1,4 @@
-//! The channels of DESIGN.md section 3 over iceoryx2 0.10: a thin layer that applies the contract
+//! The channels of docs/DESIGN.md section 3 over iceoryx2 0.10: a thin layer that applies the contract
 //! ([`crate::contract::channels`], [`crate::contract::payloads`]) the same way on every side.
 //!
 //! - [`node`]: [`RunNode`], the node of one process in one run (`eha/<run>/<role>`), signal handling off;

@@ -40,7 +40,7 @@ pub fn open_service<T: Payload>(
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         // Only the newest samples matter: a full subscriber queue drops its oldest, the publisher never
-        // waits for a slow reader (DESIGN.md section 3).
+        // waits for a slow reader (docs/DESIGN.md section 3).
         .enable_safe_overflow(true)
         .subscriber_max_buffer_size(spec.subscriber_buffer)
         .history_size(spec.history)

@@ -1,4 +1,4 @@
-//! Looking up the sample of a given tick (DESIGN.md section 2: the controller needs y_k at its release, the
+//! Looking up the sample of a given tick (docs/DESIGN.md section 2: the controller needs y_k at its release, the
 //! plant u_{k-1} at tick k). Only the newest samples matter, but "newest" is not enough: a subscriber that
 //! drains its queue looking for tick k may find k+1 already there, which it must keep for the next lookup.
 //!

@@ -1,7 +1,7 @@
 //! Bounded waiting for a sample: spin for a while, then sleep in short relative steps, give up at a timeout.
 //! Every wait here ends; none spins without bound. The spin phase is for normal-priority loops with a CPU of
 //! their own (lockstep, the IPC benchmark): a process at SCHED_FIFO must use a policy without spin, or it
-//! starves whatever shares its CPU (DESIGN.md section 2).
+//! starves whatever shares its CPU (docs/DESIGN.md section 2).
 
 use latency::baseline::{monotonic_now_ns, sleep_until_ns};
 
@@ -18,7 +18,7 @@ pub struct WaitPolicy {
 
 impl WaitPolicy {
     /// Sleep in steps of `step_ns` between polls for at most `timeout_ns`: the real-time controller waiting
-    /// for a late sample for at most one period (DESIGN.md section 2).
+    /// for a late sample for at most one period (docs/DESIGN.md section 2).
     pub const fn sleeping(step_ns: u64, timeout_ns: u64) -> WaitPolicy {
         WaitPolicy {
             spin_ns: 0,

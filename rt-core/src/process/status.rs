@@ -1,6 +1,6 @@
 //! What both real-time processes keep beside their loop, once: the status they publish at 1 kHz, the
 //! shared-memory record ring the supervisor drains, the supervisor's newest word, and the allocation counts
-//! of the loop thread (DESIGN.md section 8: project code allocates nothing in the loop; iceoryx2's own
+//! of the loop thread (docs/DESIGN.md section 8: project code allocates nothing in the loop; iceoryx2's own
 //! allocations inside a send are counted apart).
 
 use std::path::Path;

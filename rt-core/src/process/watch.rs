@@ -1,4 +1,4 @@
-//! The processes' watch of the supervisor (DESIGN.md section 4): one look at the supervisor's word, the
+//! The processes' watch of the supervisor (docs/DESIGN.md section 4): one look at the supervisor's word, the
 //! stop flag and the death signal gives one [`WatchDecision`], which each process handles in one `match`.
 //!
 //! The decision, first row that holds (a test enumerates every combination):

@@ -2,7 +2,7 @@
 //! and the tick where it took effect (late commands, unanswered samples, the supervisor's latches and
 //! resets, delivered process faults). `eha run` writes them to `schedule.json` in the run directory (the
 //! file keeps that name, so run directories of every version read alike); with them `eha replay` re-executes
-//! both sides in one process and must reproduce the run's trace hash (DESIGN.md section 2, contract 3).
+//! both sides in one process and must reproduce the run's trace hash (docs/DESIGN.md section 2, contract 3).
 //! Not to be confused with `rt_core::exec::schedule`, the release arithmetic of the loops.
 
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! The supervisor's layer of the interlock in a real-time run (DESIGN.md section 4): heartbeat deadlines,
+//! The supervisor's layer of the interlock in a real-time run (docs/DESIGN.md section 4): heartbeat deadlines,
 //! child exit, the overrun policy, faults the processes report; the delivery of the scenario's process
 //! faults at their ticks' wall-clock times; the latch it publishes on the interlock channel, its resets
 //! (scenario times, and the automatic re-arm of a soak).

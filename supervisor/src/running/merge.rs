@@ -1,4 +1,4 @@
-//! Merges the plant's and the controller's records by tick into trace rows (DESIGN.md section 2: in a
+//! Merges the plant's and the controller's records by tick into trace rows (docs/DESIGN.md section 2: in a
 //! two-process run the supervisor merges both processes' records by tick before hashing).
 //!
 //! Plant rows arrive in tick order, one per tick; controller rows in tick order with gaps where it skipped a

@@ -1,5 +1,5 @@
 //! What a real-time run asks of the host besides its own setup: whether it holds the PM QoS request, and
-//! whether the placement of the two processes keeps the design's exchange (DESIGN.md sections 1 and 2).
+//! whether the placement of the two processes keeps the design's exchange (docs/DESIGN.md sections 1 and 2).
 //!
 //! The controller is released by the plant's sample notification. It must run on the same CPU as the plant
 //! and above it in SCHED_FIFO priority: then it preempts the plant at the notification and its command is

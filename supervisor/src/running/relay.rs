@@ -1,4 +1,4 @@
-//! The supervisor's telemetry relay (DESIGN.md section 3): what monitors (`eha top`, `iox2`, user programs)
+//! The supervisor's telemetry relay (docs/DESIGN.md section 3): what monitors (`eha top`, `iox2`, user programs)
 //! attach to instead of the real-time processes' own publishers. It gathers what the supervisor's loop
 //! receives — merged trace rows, each process's status, the interlock word it publishes — into one
 //! [`TelemetryV2`] sample, published at 1 kHz.

@@ -185,7 +185,7 @@ pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
     ports.word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
     ports.publish();
     // The supervisor layer of the interlock, and the process faults it delivers. Lockstep: the
-    // supervisor's wall-clock deadlines are off (DESIGN.md section 2); the twins act in the processes.
+    // supervisor's wall-clock deadlines are off (docs/DESIGN.md section 2); the twins act in the processes.
     let plan = ProcessFaultPlan::from_scenario(&l.scenario, timing.period_ns)
         .map_err(|e| CliError::invalid(format!("{}: {e}", l.source)))?;
     let mut guard = Guard::new(&l.scenario.interlock, &plan, timing.period_ns);

@@ -1,5 +1,5 @@
 //! `eha soak`: the two-process system on a repeating mission profile for a long time, watched interval by
-//! interval (DESIGN.md sections 5 and 8).
+//! interval (docs/DESIGN.md sections 5 and 8).
 //!
 //! The run is `eha run`'s ([`super::run_cmd::run_with`]) on a generated scenario: the mission profile (or the
 //! given scenario's set-point and flight profiles) tiled to fill `--duration`. Each `--interval` the soak
@@ -676,7 +676,7 @@ fn soak_json(
                 "rss_kib_last": rss.last(),
                 "rss_growth_kib_after_warmup": rss_growth,
                 "allocations": allocs(who),
-                // The counting proof (DESIGN.md section 8), over the steady-state intervals.
+                // The counting proof (docs/DESIGN.md section 8), over the steady-state intervals.
                 "steady_state": {
                     "intervals": steady.len(),
                     "ticks": ticks,

@@ -44,7 +44,7 @@ pub(super) struct Ports {
     interlock: Publisher<InterlockV1>,
     /// Plant, control.
     pub status: [Subscriber<StatusV3>; 2],
-    /// The relay for monitors (DESIGN.md section 3): whatever comes and goes attaches here, never to the
+    /// The relay for monitors (docs/DESIGN.md section 3): whatever comes and goes attaches here, never to the
     /// real-time processes' publishers.
     telemetry: Publisher<TelemetryV2>,
     relay: Relay,

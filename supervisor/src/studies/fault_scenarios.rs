@@ -24,7 +24,7 @@ pub struct FaultCase {
 
 use Expectation::*;
 
-/// The catalogue's cases, in PARAMETERS.md order.
+/// The catalogue's cases (docs/FAULTS.md).
 pub const CASES: &[FaultCase] = &[
     FaultCase { kind: "motor_phase_open", magnitude: 1.0, duration_s: None, expect: Tolerated { max_error_deg: 0.3 }, why: "one phase open: the loops run on two; a torque ripple, detected or not depending on the load" },
     FaultCase { kind: "motor_inter_turn_short", magnitude: 0.2, duration_s: None, expect: Tolerated { max_error_deg: 0.1 }, why: "shorted turns brake the rotor; the speed loop fights it" },

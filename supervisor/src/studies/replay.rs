@@ -1,6 +1,6 @@
 //! `eha replay RUN_DIR`: re-executes both sides of a two-process run in one process with the run's applied
 //! inputs (`schedule.json`: which command tick the plant applied at each tick, which samples the controller
-//! answered) and checks the trace hash (DESIGN.md section 2, contract 3). Prints "identical" with the hash,
+//! answered) and checks the trace hash (docs/DESIGN.md section 2, contract 3). Prints "identical" with the hash,
 //! or the first differing tick and signal (exit 1).
 
 use std::collections::HashSet;

@@ -1,6 +1,6 @@
 //! `eha sim`: plant and controller in one thread on the logical clock, with the same LET exchange the two
 //! processes use (u_k answers y_k and acts from tick k+1). The deterministic reference that every other
-//! mode must reproduce bit for bit (DESIGN.md section 2, contract 1).
+//! mode must reproduce bit for bit (docs/DESIGN.md section 2, contract 1).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -113,7 +113,7 @@ pub struct ControllerTrip {
 const SENT_RING: usize = 128;
 
 /// Both sides in one thread, with the logical twins of the process and timing faults and of the
-/// supervisor layer (DESIGN.md section 2): the controller answers y_k only when the plan says it is alive,
+/// supervisor layer (docs/DESIGN.md section 2): the controller answers y_k only when the plan says it is alive,
 /// the plant has at tick k the newest command whose twin arrival is <= k, and the supervisor's latch is
 /// seen by both sides at the tick its twin trips.
 pub struct InProcess {

@@ -54,7 +54,7 @@ fn paper_case_meets_its_tolerances() {
         assert!(m.settling_time_s.unwrap() <= 0.5, "{m:?}");
         assert!(m.overshoot_pct.unwrap() <= 5.0, "{m:?}");
         // The surface sits off by the compliance: hinge torque / (k r^2), within 20 %. The hinge torque at
-        // the target comes from the paper's case (PARAMETERS.md: 6.37 kN m at 13.5 deg; at 8 deg the law of
+        // the target comes from the paper's case (docs/PARAMETERS.md: 6.37 kN m at 13.5 deg; at 8 deg the law of
         // eq. 19 scales it by the angle ratio to first order, computed here from the aero module).
         let q = hinge_torque_nm(&l, 5000.0, 500.0, target.to_radians());
         let estimate = -(q.abs() / (k * r_arm * r_arm)).to_degrees();
@@ -99,7 +99,7 @@ fn large_step_is_rate_limited_near_50_deg_s_without_wind_up() {
         .filter(|(t, _)| **t > 0.2 && **t < 1.0)
         .map(|(_, r)| *r)
         .fold(0.0f64, f64::max);
-    // PARAMETERS.md: 10000 rpm no load = about 50 deg/s; under the paper's load a little less.
+    // docs/PARAMETERS.md: 10000 rpm no load = about 50 deg/s; under the paper's load a little less.
     assert!(
         (40.0..=56.0).contains(&peak),
         "peak surface rate {peak} deg/s"

@@ -1,5 +1,5 @@
 //! `eha aero`: the aerodynamic hinge load of the elevator at one flight condition (paper eq. 14-19, with the
-//! errata and sign conventions of PARAMETERS.md).
+//! errata and sign conventions of docs/PARAMETERS.md).
 //!
 //! Accepted inputs: altitude 0 .. `aero.altitude_max_m` (11000 m), airspeed 0 .. `aero.airspeed_max_kmh`
 //! (800 km/h), deflection inside the mechanical travel (`elevator.travel_min_deg` .. `travel_max_deg`,

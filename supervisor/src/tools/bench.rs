@@ -230,7 +230,7 @@ impl Ratios {
     }
 }
 
-/// A goal of DESIGN.md section 8, judged on this run's figures.
+/// A goal of docs/DESIGN.md section 8, judged on this run's figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct Goal {
     pub part: &'static str,
@@ -276,7 +276,7 @@ pub struct Part {
     pub goals: Vec<Goal>,
 }
 
-/// The executor's goal (DESIGN.md section 8): within 1.1x of the bare loop at p99 and p99.9.
+/// The executor's goal (docs/DESIGN.md section 8): within 1.1x of the bare loop at p99 and p99.9.
 pub const LOOP_GOAL_RATIO: f64 = 1.1;
 
 /// The suite's settings shared by every part.
@@ -474,7 +474,7 @@ fn summary_text(report: &SuiteReport<'_>, parts: &[Part]) -> String {
         }
     }
     if !report.goals.is_empty() {
-        t.push_str("goals (DESIGN.md section 8):\n");
+        t.push_str("goals (docs/DESIGN.md section 8):\n");
         for g in &report.goals {
             t.push_str(&format!("  {}\n", g.line()));
         }

@@ -1,5 +1,5 @@
 //! `eha bench --ipc`: one-way latency through the project's channels between two processes, beside a raw
-//! iceoryx2 ping-pong of the same payload sizes, interleaved in one run (DESIGN.md section 8: median <= 2 us,
+//! iceoryx2 ping-pong of the same payload sizes, interleaved in one run (docs/DESIGN.md section 8: median <= 2 us,
 //! within 1.2x of raw iceoryx2).
 //!
 //! The `ipc` part of `eha bench` ([`run_part`]), measured for `--duration`; it does not depend on the
@@ -62,7 +62,7 @@ const PEER_EXIT_WAIT: Duration = Duration::from_secs(2);
 const CYCLICTEST_MAX_US: usize = 1_000;
 /// `words[0]` of a raw ping that asks the peer to exit.
 const STOP_TICK: u64 = u64::MAX;
-/// Goals of DESIGN.md section 8.
+/// Goals of docs/DESIGN.md section 8.
 const GOAL_MEDIAN_NS: u64 = 2_000;
 const GOAL_RATIO: f64 = 1.2;
 

@@ -1,5 +1,5 @@
 //! `eha top`: a live terminal view of a running `eha run`, attached to the supervisor's relay only
-//! (DESIGN.md section 3): the `telemetry` service the supervisor publishes. It never opens the real-time processes' own channels
+//! (docs/DESIGN.md section 3): the `telemetry` service the supervisor publishes. It never opens the real-time processes' own channels
 //! (sensors, commands, status/*), so attaching and detaching costs the real-time loops nothing, and any
 //! number of views may attach at once (up to the service's subscriber limit).
 //!

@@ -4,7 +4,7 @@ use super::error::ParamError;
 use super::range::{check, pos, Range};
 use serde::{Deserialize, Serialize};
 
-/// Aerodynamic load and atmosphere (paper eq. 14-19, PARAMETERS.md fixes the signs).
+/// Aerodynamic load and atmosphere (paper eq. 14-19, docs/PARAMETERS.md fixes the signs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AeroParams {

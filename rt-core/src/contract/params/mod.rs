@@ -83,7 +83,7 @@ impl Default for EhaParams {
 }
 
 impl EhaParams {
-    /// The embedded default set (PARAMETERS.md). The file is part of the build and a unit test proves it loads,
+    /// The embedded default set (docs/PARAMETERS.md). The file is part of the build and a unit test proves it loads,
     /// so this cannot fail at run time.
     pub fn nominal() -> Self {
         match Self::from_toml(DEFAULT_TOML) {
@@ -127,7 +127,7 @@ mod tests {
         assert_eq!(p.hydraulic.bulk_modulus_pa, 700.0e6);
         assert_eq!(p.pmsm.pole_pairs, 4);
         assert_eq!(p.dc_bus.source_voltage_v, 270.0);
-        // Derived check of PARAMETERS.md: A = 58.9 cm2.
+        // Derived check of docs/PARAMETERS.md: A = 58.9 cm2.
         assert!((p.jack.area_m2() - 58.9e-4).abs() < 0.05e-4);
         assert_eq!(EhaParams::nominal(), p);
     }

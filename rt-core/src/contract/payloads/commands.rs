@@ -19,7 +19,7 @@ pub mod command_flags {
 
 payload! {
     /// `eha/<run>/commands`, controller -> plant, 10 kHz: the command u_k answering sample y_k, which the plant
-    /// applies for the whole interval [t_{k+1}, t_{k+2}) (one period of transport delay, DESIGN.md section 2).
+    /// applies for the whole interval [t_{k+1}, t_{k+2}) (one period of transport delay, docs/DESIGN.md section 2).
     /// Besides the inverter's switching functions and the mode valve, it carries the controller's set points and
     /// internals so that the plant's record holds them.
     #[derive(Default)]
@@ -32,7 +32,7 @@ payload! {
         pub publish_ns: u64,
         /// When the controller started computing it (it had y_k), CLOCK_MONOTONIC ns. With `publish_ns` the
         /// plant sees whether the controller was executing when the plant should have woken: a plant stall
-        /// that overlaps it is the controller's overrun, not a host stall (DESIGN.md section 2).
+        /// that overlaps it is the controller's overrun, not a host stall (docs/DESIGN.md section 2).
         pub compute_start_ns: u64,
         /// Switching function (duty cycle) of inverter leg a, in [0, 1].
         pub ka: f64,

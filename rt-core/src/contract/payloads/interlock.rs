@@ -7,7 +7,7 @@ payload! {
     /// `eha/<run>/interlock`, supervisor -> both processes and any monitor (single publisher), on every event
     /// and otherwise at 1 kHz: the supervisor's control word. It carries the supervisor's heartbeat (the
     /// processes watch it: a supervisor that stops is a reason to go safe), the common start anchor, the stop
-    /// request, and the latched interlock with its cause (DESIGN.md section 4). Every publication is the
+    /// request, and the latched interlock with its cause (docs/DESIGN.md section 4). Every publication is the
     /// complete state, so only the newest sample matters.
     #[derive(Default)]
     type_name = "eha::InterlockV1";
@@ -46,7 +46,7 @@ impl InterlockV1 {
 }
 
 code_enum! {
-    /// [`InterlockV1::reason`]: why the interlock latched (DESIGN.md section 4).
+    /// [`InterlockV1::reason`]: why the interlock latched (docs/DESIGN.md section 4).
     pub enum InterlockReason {
         /// The plant's watchdog: N consecutive late commands.
         PlantWatchdog = 1 => "plant-watchdog",

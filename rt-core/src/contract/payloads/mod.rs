@@ -1,4 +1,4 @@
-//! The payloads of the channels of DESIGN.md section 3: fixed-size `#[repr(C)]` types, each with a versioned
+//! The payloads of the channels of docs/DESIGN.md section 3: fixed-size `#[repr(C)]` types, each with a versioned
 //! iceoryx2 type name (`eha::SensorsV1`, ...), one file per channel: [`sensors`], [`commands`], [`status`],
 //! [`interlock`], [`telemetry`]. This module holds what they share: the layout rules, the [`Payload`] trait
 //! with its field table, [`Ticked`], and the macros that define a payload and its `u32` codes.
@@ -15,7 +15,7 @@
 //! - flags and booleans are `u32`, never Rust `bool` or `enum` (a foreign writer could put any bit pattern in
 //!   shared memory, which is undefined behaviour for those types). Booleans are "1 = true"; readers treat
 //!   any other value as the fail-safe meaning documented on the field;
-//! - times are CLOCK_MONOTONIC nanoseconds of the machine (the only clock read for timing, DESIGN.md
+//! - times are CLOCK_MONOTONIC nanoseconds of the machine (the only clock read for timing, docs/DESIGN.md
 //!   section 1); ticks are the logical tick numbers of the 10 kHz base rate;
 //! - a change of layout or meaning is a new type (`SensorsV2`) with a new type name: iceoryx2 refuses to
 //!   connect ports whose type name, size or alignment differ, so an old reader fails loudly, never silently.

@@ -15,7 +15,7 @@ pub mod plant_flags {
     pub const POSITION_LOST: u32 = 1 << 2;
     /// The resolver reading is lost (`theta_resolver_rad`, and the speed derived from it, NaN).
     pub const RESOLVER_LOST: u32 = 1 << 3;
-    /// The plant's command watchdog has tripped (N consecutive late commands, DESIGN.md section 4).
+    /// The plant's command watchdog has tripped (N consecutive late commands, docs/DESIGN.md section 4).
     pub const WATCHDOG_TRIPPED: u32 = 1 << 8;
     /// The plant is in the safe state (mode valve de-energised, inverter off), whatever the cause.
     pub const SAFE_STATE: u32 = 1 << 9;
@@ -33,7 +33,7 @@ pub mod plant_flags {
 
 payload! {
     /// `eha/<run>/sensors`, plant -> controller, 10 kHz: the sensor sample y_k, the state at t_k, tagged k and
-    /// published at the release of tick k (DESIGN.md section 2). Carries the scenario's set point and flight
+    /// published at the release of tick k (docs/DESIGN.md section 2). Carries the scenario's set point and flight
     /// condition at t_k so that the controller needs no scenario of its own. Readings are as the plant's
     /// sensor model produces them (gain, bias, noise, quantisation, faults): a lost reading is NaN.
     #[derive(Default)]

@@ -20,7 +20,7 @@ const MEASURE_PREFAULT_STACK_BYTES: usize = 128 * 1024;
 /// Stack of the doctor's threads (the measuring one and the throwaway ones that try a right).
 pub(super) const MEASURE_STACK_BYTES: usize = 1 << 20;
 /// Latency verdict: `ok` when p99 <= 50 us, p99.9 <= 100 us and at most 1 in 1000 periods missed. At the
-/// 10 kHz base rate 100 us is one period: past it a wake-up is a late command (DESIGN.md section 2), and at
+/// 10 kHz base rate 100 us is one period: past it a wake-up is a late command (docs/DESIGN.md section 2), and at
 /// p99 50 us half of the period is still left for the tick's work. Anything worse is `degraded`; no sample
 /// at all is `unavailable`.
 const LATENCY_OK_P99_NS: u64 = 50_000;
