@@ -9,7 +9,10 @@ use rt_core::exec::schedule::StallPolicy;
 
 const T: u64 = 100_000;
 const N: u64 = 2_000;
-/// Tick whose body sleeps 3.5 periods: an overrun and a stall on any host.
+/// From this tick on, the first tick that starts before its successor's release sleeps 3.5 periods: an
+/// overrun and a stall on any host. (Not tick 700 itself: a host stall can make the executor skip or catch up
+/// over it, or wake it more than a period late, and a tick that starts after the next release is a stall, not
+/// an overrun.)
 const SLOW_TICK: u64 = 700;
 
 fn smoke(policy: StallPolicy) {
@@ -20,8 +23,10 @@ fn smoke(policy: StallPolicy) {
     let mut exec = Executor::new(MonotonicClock, cfg).unwrap();
     let start = MonotonicClock.now_ns() + 1_000_000;
     exec.start(start, 0, Some(N));
+    let mut slowed = false;
     while let Some(tick) = exec.next_tick() {
-        if tick.index == SLOW_TICK {
+        if tick.index >= SLOW_TICK && !slowed && tick.wake_ns <= tick.release_ns + T {
+            slowed = true;
             std::thread::sleep(std::time::Duration::from_nanos(3 * T + T / 2));
         }
         exec.finish(&tick);

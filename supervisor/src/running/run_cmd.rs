@@ -26,8 +26,8 @@ use rt_core::contract::process_faults::ProcessFaultPlan;
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
 use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
-use rt_core::os::pm_qos::PmQos;
 use rt_core::ipc::cleanup_stale;
+use rt_core::os::pm_qos::PmQos;
 use rt_core::shm_ring::{remove_stale, ring_dir, ring_path, RingReader};
 
 use super::applied_inputs::AppliedInputs;
