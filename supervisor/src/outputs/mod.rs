@@ -1,6 +1,5 @@
 //! Outputs: run directories, traces and their hash, binary records, tracking metrics, plots, progress.
 
-pub mod figures;
 pub mod hash;
 pub mod metrics;
 pub mod plots;

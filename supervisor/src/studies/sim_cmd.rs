@@ -176,7 +176,7 @@ pub fn write_run_dir(
     if run.trace.records_rows > 0 {
         files.push("records.bin".into());
     }
-    files.extend(crate::outputs::figures::write_run_figures(
+    files.extend(crate::outputs::plots::write_run_figures(
         dir,
         &run.trace.data,
         &l.scenario.name,
