@@ -3,18 +3,11 @@
 //! are left out; nothing else goes in (no names, no row count, no separators), so the hash does not depend on
 //! the CSV's formatting or decimation, only on the values. Printed as 64 lowercase hex digits.
 
-// Generic output machinery: some of it serves commands not wired yet (replay's divergence search, the
-// benches' latency plots, reading traces back). Remove this allow once they are.
-#![allow(dead_code)]
-
 use std::ops::Range;
-use std::path::Path;
 
 use sha2::{Digest, Sha256};
 
-use super::records::RecordsReader;
 use super::trace::TraceSchema;
-use crate::error::CliError;
 
 /// Incremental trace hash: one call per tick.
 #[derive(Debug, Clone)]
@@ -24,7 +17,6 @@ pub struct TraceHasher {
     /// columns, merged.
     runs: Vec<Range<usize>>,
     row_bytes: usize,
-    rows: u64,
 }
 
 impl TraceHasher {
@@ -51,7 +43,6 @@ impl TraceHasher {
             sha: Sha256::new(),
             runs,
             row_bytes: 8 * hashed.len(),
-            rows: 0,
         }
     }
 
@@ -64,7 +55,6 @@ impl TraceHasher {
                 self.sha.update(b);
             }
         }
-        self.rows += 1;
     }
 
     /// Adds one row of values (all columns, schema order). Allocates nothing.
@@ -75,12 +65,6 @@ impl TraceHasher {
                 self.sha.update(v.to_le_bytes());
             }
         }
-        self.rows += 1;
-    }
-
-    /// Rows added so far.
-    pub fn rows(&self) -> u64 {
-        self.rows
     }
 
     /// The hash, 64 lowercase hex digits.
@@ -100,9 +84,11 @@ pub fn to_hex(bytes: &[u8]) -> String {
     s
 }
 
-/// The trace hash of a `records.bin` file (its wall-clock columns left out, as its header marks them).
-pub fn hash_records_file(path: &Path) -> Result<String, CliError> {
-    let mut r = RecordsReader::open(path)?;
+/// The trace hash of a `records.bin` file (its wall-clock columns left out, as its header marks them): the
+/// tests' cross-check of the live hash against the file.
+#[cfg(test)]
+pub fn hash_records_file(path: &std::path::Path) -> Result<String, crate::error::CliError> {
+    let mut r = super::records::RecordsReader::open(path)?;
     let mut h = TraceHasher::new(r.schema());
     let mut bytes = vec![0_u8; 8 * r.schema().len()];
     while r.read_row_le_bytes(&mut bytes)? {
@@ -211,7 +197,6 @@ mod tests {
             let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
             b.update_row_le_bytes(&bytes);
         }
-        assert_eq!(a.rows(), b.rows());
         assert_eq!(a.finish_hex(), b.finish_hex());
     }
 
@@ -225,7 +210,8 @@ mod tests {
         let mut live = TraceHasher::new(&s);
         for (k, v) in rows().iter().enumerate() {
             let row = [v[0], k as f64, v[1], v[2]];
-            w.write_row(&row).unwrap();
+            let bytes: Vec<u8> = row.iter().flat_map(|v| v.to_le_bytes()).collect();
+            w.write_row_le_bytes(&bytes).unwrap();
             live.update_row(&row);
         }
         w.finish().unwrap();

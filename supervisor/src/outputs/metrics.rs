@@ -33,10 +33,6 @@
 //! cycles, little change of frequency within it). Windows with fewer than [`MIN_SAMPLES_PER_CYCLE`]
 //! samples per cycle are skipped.
 
-// Generic output machinery: some of it serves commands not wired yet (replay's divergence search, the
-// benches' latency plots, reading traces back). Remove this allow once they are.
-#![allow(dead_code)]
-
 use serde::{Deserialize, Serialize};
 
 use crate::error::CliError;
@@ -141,27 +137,6 @@ impl StepMetrics {
             surface_error_deg: None,
         }
     }
-}
-
-/// The segments of a piecewise-constant target: the initial one, then one at every sample where the
-/// target's value changes (the change's time is that sample's time).
-pub fn step_segments(series: &Series) -> Vec<StepSegment> {
-    let mut segs = vec![StepSegment {
-        t_s: series.t_s[0],
-        target: series.target[0],
-        previous_target: None,
-    }];
-    for i in 1..series.len() {
-        let (prev, now) = (series.target[i - 1], series.target[i]);
-        if now.to_bits() != prev.to_bits() {
-            segs.push(StepSegment {
-                t_s: series.t_s[i],
-                target: now,
-                previous_target: Some(prev),
-            });
-        }
-    }
-    segs
 }
 
 /// Step metrics of each segment (in time order; the caller gives them sorted). See the module documentation
@@ -544,6 +519,27 @@ fn least_squares(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The segments of a piecewise-constant target: the initial one, then one at every sample where the
+    /// target's value changes (the change's time is that sample's time).
+    fn step_segments(series: &Series) -> Vec<StepSegment> {
+        let mut segs = vec![StepSegment {
+            t_s: series.t_s[0],
+            target: series.target[0],
+            previous_target: None,
+        }];
+        for i in 1..series.len() {
+            let (prev, now) = (series.target[i - 1], series.target[i]);
+            if now.to_bits() != prev.to_bits() {
+                segs.push(StepSegment {
+                    t_s: series.t_s[i],
+                    target: now,
+                    previous_target: Some(prev),
+                });
+            }
+        }
+        segs
+    }
 
     const DT: f64 = 1e-3;
 

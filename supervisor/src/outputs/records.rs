@@ -1,6 +1,6 @@
 //! `records.bin`: the full-rate binary trace of a run (every tick, every column), kept for replay's search of
-//! the first tick and signal at which two runs differ (DESIGN.md sections 2 and 5), and hashable
-//! ([`super::hash::hash_records_file`]).
+//! the first tick and signal at which two runs differ (DESIGN.md sections 2 and 5); its rows hash to the
+//! run's trace hash (the tests check it with `hash::hash_records_file`).
 //!
 //! Layout, all integers little-endian:
 //!
@@ -14,10 +14,6 @@
 //!      .     .  zero padding to header_len
 //! header_len    rows: n_cols f64 (IEEE 754 binary64, little-endian) per row, in column order
 //! ```
-
-// Generic output machinery: some of it serves commands not wired yet (replay's divergence search, the
-// benches' latency plots, reading traces back). Remove this allow once they are.
-#![allow(dead_code)]
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
@@ -59,25 +55,6 @@ impl RecordsWriter {
             row_bytes: 8 * schema.len(),
             rows: 0,
         })
-    }
-
-    /// Appends one row of values (all columns, schema order).
-    pub fn write_row(&mut self, row: &[f64]) -> Result<(), CliError> {
-        if 8 * row.len() != self.row_bytes {
-            return Err(CliError::infra(format!(
-                "{}: row of {} values, the header declares {}",
-                self.path.display(),
-                row.len(),
-                self.row_bytes / 8
-            )));
-        }
-        for v in row {
-            self.w
-                .write_all(&v.to_le_bytes())
-                .map_err(|e| self.err(&e))?;
-        }
-        self.rows += 1;
-        Ok(())
     }
 
     /// Appends one row given as its little-endian bytes (8 per column).
@@ -147,14 +124,13 @@ pub struct RecordsReader {
     schema: TraceSchema,
     rows: u64,
     read: u64,
-    complete: bool,
     /// One row of bytes, reused by [`RecordsReader::read_row`].
     scratch: Vec<u8>,
 }
 
 impl RecordsReader {
     /// Opens the file and checks its header. A file whose writer did not finish (a crashed run) reads as
-    /// the whole rows it holds ([`RecordsReader::complete`] is then false).
+    /// the whole rows it holds.
     pub fn open(path: &Path) -> Result<RecordsReader, CliError> {
         let bad = |what: &str| CliError::invalid(format!("{}: {what}", path.display()));
         let f = File::open(path).map_err(|e| bad(&format!("cannot open: {e}")))?;
@@ -227,23 +203,14 @@ impl RecordsReader {
             schema,
             rows,
             read: 0,
-            complete,
             scratch: vec![0; row_bytes as usize],
         })
     }
 
+    /// The columns the header declares (the tests hash the file by it).
+    #[cfg(test)]
     pub fn schema(&self) -> &TraceSchema {
         &self.schema
-    }
-
-    /// Rows in the file.
-    pub fn rows(&self) -> u64 {
-        self.rows
-    }
-
-    /// False when the writer never finished (the row count was inferred from the file's length).
-    pub fn complete(&self) -> bool {
-        self.complete
     }
 
     /// Reads the next row's bytes (8 per column) into `out`; false at the end.
@@ -290,76 +257,6 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// Where two records files first differ, comparing the hashed (non-wall) columns bit for bit.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Divergence {
-    /// The hashed columns differ in name or order; the values were not compared.
-    Columns { a: Vec<String>, b: Vec<String> },
-    /// The first differing value: row number (0-based), the `tick` column's value if there is one, the
-    /// column (the first differing one in column order) and both values.
-    Value {
-        row: u64,
-        tick: Option<f64>,
-        column: String,
-        a: f64,
-        b: f64,
-    },
-    /// Equal over the rows both have, but one is longer.
-    Length { rows_a: u64, rows_b: u64 },
-}
-
-/// The first row and column at which two records files differ, or `None` if their hashed columns are
-/// identical (then their trace hashes are equal).
-pub fn first_divergence(a: &Path, b: &Path) -> Result<Option<Divergence>, CliError> {
-    let mut ra = RecordsReader::open(a)?;
-    let mut rb = RecordsReader::open(b)?;
-    let hashed = |s: &TraceSchema| -> Vec<(usize, String)> {
-        s.columns()
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| !c.is_wall())
-            .map(|(i, c)| (i, c.name().to_owned()))
-            .collect()
-    };
-    let ha = hashed(ra.schema());
-    let hb = hashed(rb.schema());
-    if ha.iter().map(|x| &x.1).ne(hb.iter().map(|x| &x.1)) {
-        return Ok(Some(Divergence::Columns {
-            a: ha.into_iter().map(|x| x.1).collect(),
-            b: hb.into_iter().map(|x| x.1).collect(),
-        }));
-    }
-    let tick_col = ra.schema().index_of("tick");
-    let mut va = vec![0.0; ra.schema().len()];
-    let mut vb = vec![0.0; rb.schema().len()];
-    let mut row = 0_u64;
-    loop {
-        let more_a = ra.read_row(&mut va)?;
-        let more_b = rb.read_row(&mut vb)?;
-        if !more_a || !more_b {
-            if more_a || more_b {
-                return Ok(Some(Divergence::Length {
-                    rows_a: ra.rows(),
-                    rows_b: rb.rows(),
-                }));
-            }
-            return Ok(None);
-        }
-        for ((ia, name), (ib, _)) in ha.iter().zip(&hb) {
-            if va[*ia].to_bits() != vb[*ib].to_bits() {
-                return Ok(Some(Divergence::Value {
-                    row,
-                    tick: tick_col.map(|i| va[i]),
-                    column: name.clone(),
-                    a: va[*ia],
-                    b: vb[*ib],
-                }));
-            }
-        }
-        row += 1;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -389,7 +286,8 @@ mod tests {
                     r[col] = f64::from_bits(r[col].to_bits() ^ 1); // the last bit
                 }
             }
-            w.write_row(&r).unwrap();
+            let bytes: Vec<u8> = r.iter().flat_map(|v| v.to_le_bytes()).collect();
+            w.write_row_le_bytes(&bytes).unwrap();
         }
         if finish {
             assert_eq!(w.finish().unwrap(), rows);
@@ -405,8 +303,6 @@ mod tests {
         write(&p, 100, None, true);
         let mut r = RecordsReader::open(&p).unwrap();
         assert_eq!(r.schema(), &schema());
-        assert_eq!(r.rows(), 100);
-        assert!(r.complete());
         let mut v = [0.0; 4];
         for k in 0..100 {
             assert!(r.read_row(&mut v).unwrap());
@@ -428,36 +324,14 @@ mod tests {
         // A torn last row.
         let mut f = std::fs::OpenOptions::new().append(true).open(&p).unwrap();
         f.write_all(&[1, 2, 3]).unwrap();
-        let r = RecordsReader::open(&p).unwrap();
-        assert!(!r.complete());
-        assert_eq!(r.rows(), 50);
-    }
-
-    #[test]
-    fn first_divergence_names_row_tick_and_column_ignoring_wall_columns() {
-        let a = tmp("a");
-        let b = tmp("b");
-        write(&a, 200, None, true);
-        write(&b, 200, Some((150, 3)), true);
-        match first_divergence(&a, &b).unwrap() {
-            Some(Divergence::Value {
-                row, tick, column, ..
-            }) => {
-                assert_eq!((row, tick, column.as_str()), (150, Some(150.0), "p1_pa"));
-            }
-            other => panic!("{other:?}"),
+        let mut r = RecordsReader::open(&p).unwrap();
+        let mut v = [0.0; 4];
+        let mut rows = 0;
+        while r.read_row(&mut v).unwrap() {
+            assert_eq!(v[0], rows as f64);
+            rows += 1;
         }
-        write(&b, 200, Some((20, 2)), true); // a wall-clock column only
-        assert_eq!(first_divergence(&a, &b).unwrap(), None);
-        write(&b, 180, None, true);
-        assert_eq!(
-            first_divergence(&a, &b).unwrap(),
-            Some(Divergence::Length {
-                rows_a: 200,
-                rows_b: 180
-            })
-        );
-        assert_eq!(first_divergence(&a, &a).unwrap(), None);
+        assert_eq!(rows, 50);
     }
 
     #[test]

@@ -528,6 +528,7 @@ pub fn run_with(
             args.decimate
         }),
         expected_rows: timing.ticks,
+        tick_period_ns: Some(timing.period_ns),
         ..TraceOptions::default()
     };
     let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;

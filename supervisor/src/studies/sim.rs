@@ -17,9 +17,7 @@ use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
 use crate::outputs::report::{DivergenceReport, InterlockEvent};
-use crate::outputs::trace::{
-    Column, TraceFiles, TraceOptions, TraceOutcome, TraceSchema, TraceWriter,
-};
+use crate::outputs::trace::{TraceFiles, TraceOptions, TraceOutcome, TraceWriter};
 use crate::running::guard::Delivered;
 use rt_core::contract::interlock::Trip;
 use rt_core::contract::payloads::InterlockLayer;
@@ -69,19 +67,8 @@ pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
     })
 }
 
-/// The trace schema of every mode: lead columns, the plant's half, the controller's half.
-pub fn trace_schema() -> Result<TraceSchema, CliError> {
-    let mut cols = vec![Column::new("t_s"), Column::integer("tick")];
-    cols.extend(PLANT_COLUMNS.iter().map(|c| Column::new(*c)));
-    cols.extend(CONTROL_COLUMNS.iter().map(|c| Column::new(*c)));
-    TraceSchema::new(cols)
-}
-
-/// The time of tick `k`, s: the one formula every mode uses for the `t_s` column (it is hashed).
-#[inline]
-pub fn tick_time_s(k: u64, period_ns: u64) -> f64 {
-    k as f64 * period_ns as f64 * 1e-9
-}
+/// The trace schema and the time of a tick, `t_s` (both hashed), live with the trace's column dictionary.
+pub use crate::outputs::trace::{tick_time_s, trace_schema};
 
 /// Row layout offsets.
 pub const PLANT_OFFSET: usize = 2;
@@ -284,6 +271,7 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         decimate: opts.decimate,
         memory_decimate,
         expected_rows: timing.ticks,
+        tick_period_ns: Some(timing.period_ns),
         ..TraceOptions::default()
     };
     let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;
