@@ -172,6 +172,7 @@ pub fn write_run_dir(
         "params.plant.toml".into(),
         "params.controller.toml".into(),
         "trace.csv".into(),
+        "trace.columns.json".into(),
     ];
     if run.trace.records_rows > 0 {
         files.push("records.bin".into());
