@@ -1,0 +1,111 @@
+//! Cost of recording one tick of the run's trace (69 columns: hash, `trace.csv` at 1/10, `records.bin`,
+//! the in-memory copy) on the calling thread, against the budget of docs/DESIGN.md section 8 (500 ns).
+//! `cargo bench -p supervisor --bench trace_record`.
+//!
+//! - `record/inline`: everything on the calling thread, without `records.bin`;
+//! - `record/inline_records`: the same with `records.bin`;
+//! - `record/threaded_records`: the default mode, where the calling thread copies the row into a block and
+//!   a recorder thread does the rest.
+//!
+//! Each push is timed on its own, between rounds of about 1.5 us of stand-in simulation work (the plant's
+//! and controller's budgets), so that the threaded recorder is measured as a simulation sees it: it keeps
+//! up, and the calling thread pays the copy. The files go to `/dev/null` (the formatting and the writes are
+//! paid, the disk is not filled); the in-memory copy is bounded to 4096 rows.
+//!
+//! `eha` is a binary crate, so the bench compiles the trace's sources (and the hash, records and error
+//! types they use) on their own; it uses a part of them.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, Criterion};
+
+#[allow(dead_code, unused_imports)]
+#[path = "../src/error.rs"]
+mod error;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/outputs/hash.rs"]
+mod hash;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/outputs/records.rs"]
+mod records;
+#[allow(dead_code, unused_imports)]
+#[path = "../src/outputs/trace/mod.rs"]
+mod trace;
+/// Where the sources find each other (`crate::outputs::...`).
+mod outputs {
+    pub(crate) use super::{hash, records, trace};
+}
+
+use trace::{tick_time_s, trace_schema, TraceFiles, TraceOptions, TraceWriter};
+
+const PERIOD_NS: u64 = 100_000;
+
+/// Stand-in for a simulation step: a dependent chain of multiply-adds.
+fn work(n: u32) -> f64 {
+    let mut x = 1.000_000_1_f64;
+    for _ in 0..n {
+        x = black_box(x * 1.000_000_01 + 1e-9);
+    }
+    x
+}
+
+/// Work steps that take about 1.5 us on this machine.
+fn calibrate() -> u32 {
+    let t = Instant::now();
+    black_box(work(1_000_000));
+    (1_000_000.0 * 1500.0 / t.elapsed().as_nanos().max(1) as f64) as u32
+}
+
+/// Cheap to generate, yet full-length decimals as a simulation's values are.
+fn fill(row: &mut [f64], k: u64) {
+    row[0] = tick_time_s(k, PERIOD_NS);
+    row[1] = k as f64;
+    for (i, v) in row.iter_mut().enumerate().skip(2) {
+        *v = 1e5 + (k * i as u64) as f64 * 1.234_567_8e-3;
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let schema = trace_schema().expect("the run's trace schema");
+    let work_n = calibrate();
+    let mut g = c.benchmark_group("record");
+    for (name, threaded, records) in [
+        ("inline", false, false),
+        ("inline_records", false, true),
+        ("threaded_records", true, true),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let files = TraceFiles {
+                    csv: Some(PathBuf::from("/dev/null")),
+                    columns: None,
+                    records: records.then(|| PathBuf::from("/dev/null")),
+                };
+                let opts = TraceOptions {
+                    threaded,
+                    max_memory_rows: 4096,
+                    tick_period_ns: Some(PERIOD_NS),
+                    ..TraceOptions::default()
+                };
+                let mut w = TraceWriter::create(schema.clone(), &files, &opts).expect("writer");
+                let mut row = vec![0.0_f64; schema.len()];
+                let mut in_push = Duration::ZERO;
+                for k in 0..iters {
+                    fill(&mut row, k);
+                    black_box(work(work_n));
+                    let t = Instant::now();
+                    w.push(black_box(&row)).expect("push");
+                    in_push += t.elapsed();
+                }
+                w.finish().expect("finish");
+                in_push
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
