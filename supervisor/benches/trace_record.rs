@@ -1,4 +1,4 @@
-//! Cost of recording one tick of the run's trace (69 columns: hash, `trace.csv` at 1/10, `records.bin`,
+//! Cost of recording one tick of the run's trace (68 columns: hash, `trace.csv` at 1/10, `records.bin`,
 //! the in-memory copy) on the calling thread, against the budget of docs/DESIGN.md section 8 (500 ns).
 //! `cargo bench -p supervisor --bench trace_record`.
 //!
