@@ -495,6 +495,7 @@ fn trace_writer(
             args.decimate
         }),
         expected_rows: timing.ticks,
+        tick_period_ns: Some(timing.period_ns),
         ..TraceOptions::default()
     };
     TraceWriter::create(trace_schema()?, &files, &topts)
