@@ -1,4 +1,4 @@
-//! The trace hash of DESIGN.md section 2, the determinism contract: SHA-256 over the little-endian bytes of
+//! The trace hash of docs/DESIGN.md section 2, the determinism contract: SHA-256 over the little-endian bytes of
 //! the `f64` value of every recorded signal at every tick, in column order. Wall-clock columns (`wall_...`)
 //! are left out; nothing else goes in (no names, no row count, no separators), so the hash does not depend on
 //! the CSV's formatting or decimation, only on the values. Printed as 64 lowercase hex digits.

@@ -1,4 +1,4 @@
-//! Tracking metrics of a controlled variable against its set point (issue 4, `setpoints` of `report.json`),
+//! Tracking metrics of a controlled variable against its set point (`setpoints` of `report.json`),
 //! computed from a time series `(t_s, target, measured)` (e.g. columns of the in-memory trace), in the units
 //! of the series (degrees for the report). Errors are signed, measured minus target.
 //!

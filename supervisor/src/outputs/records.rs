@@ -1,5 +1,5 @@
 //! `records.bin`: the full-rate binary trace of a run (every tick, every column), kept for replay's search of
-//! the first tick and signal at which two runs differ (DESIGN.md sections 2 and 5); its rows hash to the
+//! the first tick and signal at which two runs differ (docs/DESIGN.md sections 2 and 5); its rows hash to the
 //! run's trace hash (the tests check it with `hash::hash_records_file`).
 //!
 //! Layout, all integers little-endian:

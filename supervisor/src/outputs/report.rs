@@ -1,4 +1,4 @@
-//! `report.json`: the keys every mode writes (DESIGN.md section 5, issue 4's list). Later tools and checks
+//! `report.json`: the keys every mode writes (docs/DESIGN.md section 5). Later tools and checks
 //! read them; `schema_version` moves when a key changes meaning.
 
 use serde::Serialize;
@@ -203,7 +203,7 @@ pub struct FaultReport {
     pub max_error_after_deg: Option<f64>,
 }
 
-/// One trip of the interlock, as DESIGN.md section 4 records it.
+/// One trip of the interlock, as docs/DESIGN.md section 4 records it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InterlockEvent {
     /// What was detected: the interlock reason (`plant-watchdog`, `child-exited`, `supervisor-lost`, ...)

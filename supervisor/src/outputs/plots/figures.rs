@@ -1,4 +1,4 @@
-//! The seed paper's figures of a run (DESIGN.md section 5): the catalogue ([`paper_figures`]: figures 16-21
+//! The seed paper's figures of a run (docs/DESIGN.md section 5): the catalogue ([`paper_figures`]: figures 16-21
 //! and the aerodynamic torque, by trace column), drawing them from the in-memory trace ([`plot_figures`]),
 //! and the run directory's `plots/` folder ([`write_run_figures`]).
 

@@ -1,4 +1,4 @@
-//! Plots (DESIGN.md section 5): the SVG line-plot engine ([`svg`]) and its legend ([`legend`]), the seed
+//! Plots (docs/DESIGN.md section 5): the SVG line-plot engine ([`svg`]) and its legend ([`legend`]), the seed
 //! paper's figures of a run ([`figures`]) and the benches' latency plots ([`latency`]).
 
 pub mod figures;

@@ -1,4 +1,4 @@
-//! The SVG line-plot engine of every plot (DESIGN.md section 5): [`plot_lines`] and its shorthand
+//! The SVG line-plot engine of every plot (docs/DESIGN.md section 5): [`plot_lines`] and its shorthand
 //! [`plot_time_series`], the house style (size, fonts, the Tableau 10 palette) and the reduction of long
 //! series for drawing.
 //!

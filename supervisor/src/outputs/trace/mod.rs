@@ -1,4 +1,4 @@
-//! The signal trace of a run (DESIGN.md sections 2 and 5): a [`TraceSchema`] of named columns
+//! The signal trace of a run (docs/DESIGN.md sections 2 and 5): a [`TraceSchema`] of named columns
 //! ([`schema`], documented in [`dictionary`]) and a [`TraceWriter`] ([`writer`]) that takes one row of `f64`
 //! per tick and ([`sink`])
 //!

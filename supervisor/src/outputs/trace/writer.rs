@@ -88,7 +88,7 @@ impl TraceFiles {
 /// What a finished trace gives back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TraceOutcome {
-    /// The trace hash of DESIGN.md section 2, lowercase hex.
+    /// The trace hash of docs/DESIGN.md section 2, lowercase hex.
     pub trace_sha256: String,
     /// Rows pushed (and hashed): one per tick.
     pub rows: u64,
