@@ -139,9 +139,18 @@ pub struct LogicalSupervisorEvent {
     pub trip_tick: u64,
 }
 
-/// Why a process fault's magnitude was refused.
+/// Why a fault's magnitude was refused (a process fault's, checked here, or a plant fault's, checked by the
+/// plant's catalogue through [`Limits::plant_magnitude`](super::scenario::Limits)).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MagnitudeError {
+    /// A plant fault kind's magnitude outside its range; `valid` is the range as the plant's catalogue
+    /// states it.
+    #[error("{} is out of range for {kind} (valid: {valid})", super::params::fmt_num(*.value))]
+    OutOfRange {
+        value: f64,
+        kind: String,
+        valid: String,
+    },
     /// A kind whose magnitude is an integer in `lo ..= hi`.
     #[error("{value} is out of range for {kind} (valid: an integer {lo} to {hi}, {what})")]
     NotAnIntegerIn {

@@ -332,7 +332,8 @@ pub struct Limits<'a> {
     pub fault_kinds: &'a [&'a str],
     /// The magnitude check of the kinds this crate does not know (the plant's): `None` for a kind it does
     /// not own, else whether `magnitude` is valid, the error naming the valid range.
-    pub plant_magnitude: fn(kind: &str, magnitude: f64) -> Option<Result<(), String>>,
+    pub plant_magnitude:
+        fn(kind: &str, magnitude: f64) -> Option<Result<(), super::process_faults::MagnitudeError>>,
 }
 
 impl<'a> Limits<'a> {

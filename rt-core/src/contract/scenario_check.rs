@@ -476,11 +476,11 @@ impl Scenario {
             }
             f.num(&at("magnitude"), x.magnitude)?;
             let own = match ProcessFaultKind::from_name(&x.kind) {
-                Some(k) => Some(k.check_magnitude(x.magnitude).map_err(|e| e.to_string())),
+                Some(k) => Some(k.check_magnitude(x.magnitude)),
                 None => (f.lim.plant_magnitude)(&x.kind, x.magnitude),
             };
             if let Some(Err(why)) = own {
-                return Err(field(at("magnitude"), why));
+                return Err(field(at("magnitude"), why.to_string()));
             }
             if let Some(d) = x.duration_s {
                 f.num(&at("duration_s"), d)?;

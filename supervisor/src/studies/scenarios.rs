@@ -6,6 +6,7 @@ use std::path::Path;
 
 use plant_proc::faults::PlantFault;
 use rt_core::contract::params::{EhaParams, DEFAULT_TOML};
+use rt_core::contract::process_faults::MagnitudeError;
 use rt_core::contract::scenario::{Limits, Scenario, ScenarioError};
 use serde::Serialize;
 
@@ -97,16 +98,17 @@ pub fn load(arg: Option<&str>) -> Result<Loaded, CliError> {
 }
 
 /// The magnitude check of the plant's fault kinds, for [`Limits`].
-fn plant_magnitude(kind: &str, magnitude: f64) -> Option<Result<(), String>> {
+fn plant_magnitude(kind: &str, magnitude: f64) -> Option<Result<(), MagnitudeError>> {
     let fault: PlantFault = kind.parse().ok()?;
     let spec = fault.magnitude_spec();
     Some(if spec.accepts(magnitude) {
         Ok(())
     } else {
-        Err(format!(
-            "{} is out of range for {kind} (valid: {spec})",
-            rt_core::contract::params::fmt_num(magnitude)
-        ))
+        Err(MagnitudeError::OutOfRange {
+            value: magnitude,
+            kind: kind.to_string(),
+            valid: spec.to_string(),
+        })
     })
 }
 
