@@ -14,6 +14,21 @@ fn eha() -> Command {
     Command::new(release_bin("eha"))
 }
 
+/// Runs `eha bench ARGS --json --out DIR` and returns the one JSON object it prints; a non-zero exit fails
+/// the test with the command's stderr.
+fn bench_json(args: &[&str], dir: &Path, timeout: Duration) -> serde_json::Value {
+    let out = run_with_timeout(
+        eha()
+            .arg("bench")
+            .args(args)
+            .args(["--json", "--out"])
+            .arg(dir),
+        timeout,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    serde_json::from_str(&out.stdout).expect("--json prints one object")
+}
+
 #[test]
 fn bad_arguments_exit_2_with_one_line_naming_the_flag() {
     let cases: &[(&[&str], &str)] = &[
@@ -73,25 +88,19 @@ fn stress_ng_load_runs_under_the_loop_part_and_is_described() {
     );
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-stress").unwrap();
     let dir = base.path().join("out");
-    let out = run_with_timeout(
-        eha()
-            .args([
-                "bench",
-                "--loop",
-                "--load",
-                "stress-ng",
-                "--duration",
-                "300ms",
-                "--slice",
-                "100ms",
-                "--json",
-                "--out",
-            ])
-            .arg(&dir),
+    let r = bench_json(
+        &[
+            "--loop",
+            "--load",
+            "stress-ng",
+            "--duration",
+            "300ms",
+            "--slice",
+            "100ms",
+        ],
+        &dir,
         Duration::from_secs(120),
     );
-    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
-    let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("--json prints one object");
     assert_eq!(r["load"]["kind"], "stress-ng", "{}", r["load"]);
     let what = r["load"]["what"].as_str().unwrap_or("");
     assert!(what.starts_with("stress-ng --cpu "), "{}", r["load"]);
@@ -223,24 +232,11 @@ fn count(summary: &serde_json::Value) -> u64 {
 fn loop_part_writes_files_and_ratios_from_its_own_numbers() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-run").unwrap();
     let dir = base.path().join("out");
-    let out = run_with_timeout(
-        eha()
-            .args([
-                "bench",
-                "--loop",
-                "--duration",
-                "600ms",
-                "--slice",
-                "100ms",
-                "--json",
-                "--out",
-            ])
-            .arg(&dir),
+    let report = bench_json(
+        &["--loop", "--duration", "600ms", "--slice", "100ms"],
+        &dir,
         Duration::from_secs(60),
     );
-    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
-    let report: serde_json::Value =
-        serde_json::from_str(&out.stdout).expect("--json prints one object");
     assert_eq!(report["config"]["parts"], serde_json::json!(["loop"]));
     assert!(report["machine"]["kernel"].is_string());
     let part = &report["parts"]["loop"];
@@ -301,25 +297,11 @@ fn interval_logs_read_in_histogram_log_processor() {
     );
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-hlog").unwrap();
     let dir = base.path().join("out");
-    let out = run_with_timeout(
-        eha()
-            .args([
-                "bench",
-                "--loop",
-                "--e2e",
-                "--duration",
-                "300ms",
-                "--slice",
-                "100ms",
-                "--json",
-                "--out",
-            ])
-            .arg(&dir),
+    let report = bench_json(
+        &["--loop", "--e2e", "--duration", "300ms", "--slice", "100ms"],
+        &dir,
         Duration::from_secs(60),
     );
-    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
-    let report: serde_json::Value =
-        serde_json::from_str(&out.stdout).expect("--json prints one object");
     for arm in report["parts"]["loop"]["arms"].as_array().unwrap() {
         let tag = arm["name"].as_str().unwrap();
         let wakes = count(&arm["wake_latency"]);
@@ -460,24 +442,11 @@ fn loop_part_runs_cyclictest_alternately_and_reports_its_slices_and_ratios() {
 fn short_suite_writes_every_part_and_ratios_from_its_own_numbers() {
     let base = TempDir::new_in(&std::env::temp_dir(), "eha-bench-suite").unwrap();
     let dir = base.path().join("out");
-    let out = run_with_timeout(
-        eha()
-            .args([
-                "bench",
-                "--duration",
-                "1s",
-                "--slice",
-                "100ms",
-                "--rate",
-                "20kHz",
-                "--json",
-                "--out",
-            ])
-            .arg(&dir),
+    let r = bench_json(
+        &["--duration", "1s", "--slice", "100ms", "--rate", "20kHz"],
+        &dir,
         Duration::from_secs(240),
     );
-    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
-    let r: serde_json::Value = serde_json::from_str(&out.stdout).expect("--json prints one object");
     assert_eq!(
         r["config"]["parts"],
         serde_json::json!(["loop", "ipc", "e2e"])
