@@ -3,7 +3,7 @@
 //!
 //! In real time the supervisor delivers the real fault at tick k's wall-clock time (SIGKILL, SIGSTOP /
 //! SIGCONT) or the process that owns the channel end does it itself on the scheduled ticks (an overrun by
-//! sleeping past its deadline, never by holding the CPU; a sample not published; a command held back), and
+//! bounded busy work past the plant's next release; a sample not published; a command held back), and
 //! the recorded schedule says what took effect. In-process and lockstep runs apply the twin instead: a
 //! function of the tick, the same in every process that asks, so those runs stay bit-reproducible.
 //!
@@ -13,7 +13,7 @@
 //! | `controller_hang` | ignored | hang length (default: to the end) | SIGSTOP, SIGCONT after the duration | answers nothing in [k, k + d) |
 //! | `plant_kill` | ignored | ignored | SIGKILL of `eha-plant` | no sample from tick k; the plant goes to the safe state (its load de-energised) |
 //! | `supervisor_kill` | ignored | ignored | the supervisor SIGKILLs itself | the processes see its heartbeat stop |
-//! | `overrun_storm` | every m-th tick misses, 1 to 1000 | storm length (default 100 ms) | the controller sleeps past its deadline on those ticks | u_j of a missed tick arrives one tick late |
+//! | `overrun_storm` | every m-th tick misses, 1 to 1000 | storm length (default 100 ms) | the controller computes past its deadline on those ticks (bounded busy work) | u_j of a missed tick arrives one tick late |
 //! | `sample_loss` | channel: 1 = sensors, 2 = commands | ticks lost (default 1 tick) | the publisher drops the samples | those commands never arrive (a lost y_j is not answered) |
 //! | `sample_delay` | delay, ticks, 1 to 100 | delayed span (default 100 ms) | the controller holds its commands back | u_j arrives at j + 1 + delay |
 //! | `loss_of_command` | ignored | default: to the end | the set point becomes NaN | same (the controller sees it) |

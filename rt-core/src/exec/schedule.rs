@@ -73,8 +73,9 @@ impl Timeline {
     }
 }
 
-/// The default phase offset of a process: a fifth of the period (20 us at 10 kHz, docs/DESIGN.md section 1). The
-/// controller uses it; the plant defines the timeline and runs at offset 0.
+/// The default phase offset of an executor's timeline: a fifth of the period (20 us at 10 kHz). Neither
+/// process keeps it: the plant defines the timeline and runs at offset 0, and the controller is released by
+/// the plant's sample, not by a timer (docs/DESIGN.md section 2).
 pub fn default_phase_ns(period_ns: u64) -> u64 {
     period_ns / 5
 }

@@ -17,8 +17,8 @@ pub struct WaitPolicy {
 }
 
 impl WaitPolicy {
-    /// Sleep in steps of `step_ns` between polls for at most `timeout_ns`: the real-time controller waiting
-    /// for a late sample for at most one period (docs/DESIGN.md section 2).
+    /// Sleep in steps of `step_ns` between polls for at most `timeout_ns`: a wait that need not be prompt
+    /// (a process waiting for the supervisor's start, `process::wait_for_start`).
     pub const fn sleeping(step_ns: u64, timeout_ns: u64) -> WaitPolicy {
         WaitPolicy {
             spin_ns: 0,
