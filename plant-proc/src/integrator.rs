@@ -69,10 +69,16 @@ macro_rules! state_vector {
 #[inline]
 pub fn rk4_step<S: StateVector, F: FnMut(&S) -> S>(x: &S, h: f64, mut f: F) -> S {
     let k1 = f(x);
-    let k2 = f(&x.add_scaled(0.5 * h, &k1));
+    rk4_step_from(x, h, &k1, f)
+}
+
+/// One RK4 step of `h` whose first stage `k1 = f(x)` is already known: the same result as [`rk4_step`].
+#[inline]
+pub fn rk4_step_from<S: StateVector, F: FnMut(&S) -> S>(x: &S, h: f64, k1: &S, mut f: F) -> S {
+    let k2 = f(&x.add_scaled(0.5 * h, k1));
     let k3 = f(&x.add_scaled(0.5 * h, &k2));
     let k4 = f(&x.add_scaled(h, &k3));
-    x.rk4_combine(h, &k1, &k2, &k3, &k4)
+    x.rk4_combine(h, k1, &k2, &k3, &k4)
 }
 
 /// `n` RK4 steps covering `duration` (step `duration / n`).

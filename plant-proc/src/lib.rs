@@ -27,6 +27,6 @@ pub mod state;
 pub mod trim;
 
 pub use faults::{FaultError, PlantFault};
-pub use plant::{Diagnostics, Inputs, Plant, PlantError};
+pub use plant::{BegunTick, Diagnostics, Inputs, Plant, PlantError};
 pub use sensors::SensorSample;
 pub use state::{ContinuousState, PlantState};

@@ -17,7 +17,7 @@ use crate::dc_bus;
 use crate::elevator::{jam_torque_nm, Elevator};
 use crate::faults::{FaultError, FaultSet, PlantFault};
 use crate::hydraulic_block::{self as hb, Accumulator, CheckValveState};
-use crate::integrator::rk4_step;
+use crate::integrator::{rk4_step, rk4_step_from};
 use crate::inverter;
 use crate::jack::Jack;
 use crate::linkage::Linkage;
@@ -29,6 +29,7 @@ use crate::smooth;
 use crate::state::{ContinuousState, PlantState};
 use crate::trim::TrimPoint;
 use rt_core::contract::params::{EhaParams, HydraulicParams, ParamError};
+use std::cell::Cell;
 use std::f64::consts::{FRAC_1_SQRT_2, TAU};
 
 /// What the plant receives at each tick (held over the tick).
@@ -289,18 +290,73 @@ fn finite_or(x: f64, default: f64) -> f64 {
     }
 }
 
+/// The hinge-torque law at the inputs' flight condition (eq. 14-19 at the ISA density, eq. 20).
+fn hinge_law(p: &EhaParams, u: &Inputs) -> HingeTorqueLaw {
+    let altitude = smooth::clamp(finite_or(u.altitude_m, 0.0), -19_000.0, 19_000.0);
+    let speed = smooth::clamp(finite_or(u.airspeed_kmh, 0.0), 0.0, 2000.0) * KMH_TO_M_S;
+    let q = dynamic_pressure_pa(density_kg_m3(&p.aero, altitude), speed);
+    HingeTorqueLaw::new(&p.aero, q)
+}
+
+/// The last flight condition's hinge-torque law: the atmosphere and the aerodynamic constants are worked out
+/// again only when the altitude or the airspeed changes (bit for bit), not twice a tick. A pure cache: the
+/// law it gives is the one [`hinge_law`] computes for those inputs.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct HingeMemo {
+    key: Option<(u64, u64)>,
+    law: Option<HingeTorqueLaw>,
+}
+
+impl HingeMemo {
+    fn law(memo: &Cell<HingeMemo>, p: &EhaParams, u: &Inputs) -> HingeTorqueLaw {
+        let key = Some((u.altitude_m.to_bits(), u.airspeed_kmh.to_bits()));
+        let m = memo.get();
+        match m.law {
+            Some(law) if m.key == key => law,
+            _ => {
+                let law = hinge_law(p, u);
+                memo.set(HingeMemo {
+                    key,
+                    law: Some(law),
+                });
+                law
+            }
+        }
+    }
+}
+
+/// A tick begun by [`Plant::begin_tick`]: its drive, and the rates at the state it began from, which are the
+/// first RK4 stage of the tick's first substep (computed once, for the record and the integration).
+#[derive(Debug, Clone, Copy)]
+pub struct BegunTick {
+    inputs: Inputs,
+    drive: Drive,
+    x: ContinuousState,
+    chopper_on: bool,
+    theta_jam_rad: f64,
+    tick: u64,
+    model_generation: u64,
+    rates: ContinuousState,
+    /// The diagnostics at the state the tick begins from, under its drive.
+    pub diagnostics: Diagnostics,
+}
+
+impl BegunTick {
+    /// The inputs the tick was begun with.
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+}
+
 impl Drive {
-    pub(crate) fn new(p: &EhaParams, m: &Model, s: &PlantState, u: &Inputs) -> Self {
-        let altitude = smooth::clamp(finite_or(u.altitude_m, 0.0), -19_000.0, 19_000.0);
-        let speed = smooth::clamp(finite_or(u.airspeed_kmh, 0.0), 0.0, 2000.0) * KMH_TO_M_S;
-        let q = dynamic_pressure_pa(density_kg_m3(&p.aero, altitude), speed);
+    pub(crate) fn new(m: &Model, s: &PlantState, u: &Inputs, hinge: HingeTorqueLaw) -> Self {
         let target = if u.mode_valve_active { 1.0 } else { 0.0 };
         Drive {
             duties: [duty(u.ka), duty(u.kb), duty(u.kc)],
             bridge_on: u.drive_enable && !s.bridge_tripped,
             omega_imposed: u.motor_speed_override_rad_s.filter(|w| w.is_finite()),
             mode_target: m.mode_forced.unwrap_or(target),
-            hinge: HingeTorqueLaw::new(&p.aero, q),
+            hinge,
             gust_nm: finite_or(u.gust_nm, 0.0) + m.fault_gust_nm,
             chopper_on: s.chopper_on,
             theta_jam_rad: s.theta_jam_rad,
@@ -311,6 +367,41 @@ impl Drive {
 #[inline]
 fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// A conducting bridge: the leg voltages (duty times bus, an open switch's leg set by its diode) and the
+/// currents out of the legs (the motor's, plus a phase-to-phase short's between a and b).
+#[inline(always)]
+fn conducting_legs(m: &Model, d: &Drive, e_bus: f64, i_m: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let mut v = [
+        d.duties[0] * e_bus,
+        d.duties[1] * e_bus,
+        d.duties[2] * e_bus,
+    ];
+    if let Some((leg, upper)) = m.switch_open {
+        v[leg] =
+            inverter::leg_with_open_switch(d.duties[leg], e_bus, i_m[leg], upper, m.diode_eps_a);
+    }
+    let mut i_out = i_m;
+    if m.short_ohm > 0.0 {
+        let i_s = (v[0] - v[1]) / m.short_ohm;
+        i_out[0] += i_s;
+        i_out[1] -= i_s;
+    }
+    (v, i_out)
+}
+
+/// The currents out of the inverter's legs at `x` (what the phase current sensors see): the `i_out_a` of
+/// [`evaluate`]'s diagnostics, without the rest of the rate function.
+#[inline]
+fn output_currents(x: &ContinuousState, m: &Model, d: &Drive) -> [f64; 3] {
+    let angle = Angle::new(m.motor.p * x.theta_m_rad);
+    let i_m = park::dq_to_abc(x.isd_a, x.isq_a, &angle);
+    if d.bridge_on {
+        conducting_legs(m, d, x.v_dc_v.max(0.0), i_m).1
+    } else {
+        i_m
+    }
 }
 
 /// The plant's rate function: `dx/dt = f(x)` for the tick's model and drive, with the diagnostics.
@@ -333,25 +424,8 @@ pub(crate) fn evaluate(
     let i_inverter;
     let (disd, disq, vsd, vsq, p_el);
     if d.bridge_on {
-        let mut v = [
-            d.duties[0] * e_bus,
-            d.duties[1] * e_bus,
-            d.duties[2] * e_bus,
-        ];
-        if let Some((leg, upper)) = m.switch_open {
-            v[leg] = inverter::leg_with_open_switch(
-                d.duties[leg],
-                e_bus,
-                i_m[leg],
-                upper,
-                m.diode_eps_a,
-            );
-        }
-        if m.short_ohm > 0.0 {
-            let i_s = (v[0] - v[1]) / m.short_ohm;
-            i_out[0] += i_s;
-            i_out[1] -= i_s;
-        }
+        let v;
+        (v, i_out) = conducting_legs(m, d, e_bus, i_m);
         v_legs = v;
         if let Some(u) = m.open_loop {
             let v_loop = dot3(&u, &v);
@@ -554,6 +628,10 @@ pub struct Plant {
     drive: Drive,
     /// The equilibrium of [`Plant::trimmed`].
     pub(crate) trim_point: Option<TrimPoint>,
+    hinge_memo: Cell<HingeMemo>,
+    /// Counts the model's changes (fault injections and clearances): a [`BegunTick`] of an older model is
+    /// not continued.
+    model_generation: u64,
 }
 
 impl Plant {
@@ -590,13 +668,16 @@ impl Plant {
             faults,
             sensors: Sensors::new(&params.sensors),
         };
-        let drive = Drive::new(params, &model, &state, &Inputs::default());
+        let inputs = Inputs::default();
+        let drive = Drive::new(&model, &state, &inputs, hinge_law(params, &inputs));
         let mut plant = Plant {
             params: *params,
             model,
             state,
             drive,
             trim_point: None,
+            hinge_memo: Cell::new(HingeMemo::default()),
+            model_generation: 0,
         };
         plant.take_sample();
         plant
@@ -649,8 +730,51 @@ impl Plant {
 
     /// Diagnostics at the current state under `inputs`.
     pub fn diagnostics_with(&self, inputs: &Inputs) -> Diagnostics {
-        let d = Drive::new(&self.params, &self.model, &self.state, inputs);
+        let d = self.drive_for(inputs);
         evaluate(&self.state.x, &self.model, &d).1
+    }
+
+    /// The drive `inputs` give at the present state.
+    fn drive_for(&self, inputs: &Inputs) -> Drive {
+        let hinge = HingeMemo::law(&self.hinge_memo, &self.params, inputs);
+        Drive::new(&self.model, &self.state, inputs, hinge)
+    }
+
+    /// Begins a tick with `inputs`: their drive, and the rates and diagnostics at the present state under it
+    /// (what a record of the tick's start shows). [`Plant::finish_tick`] then advances the plant exactly as
+    /// [`Plant::tick`] with the same inputs would, without evaluating the rates at the start a second time.
+    pub fn begin_tick(&self, inputs: &Inputs) -> BegunTick {
+        let drive = self.drive_for(inputs);
+        let (rates, diagnostics) = evaluate(&self.state.x, &self.model, &drive);
+        BegunTick {
+            inputs: *inputs,
+            drive,
+            x: self.state.x,
+            chopper_on: self.state.chopper_on,
+            theta_jam_rad: self.state.theta_jam_rad,
+            tick: self.state.tick,
+            model_generation: self.model_generation,
+            rates,
+            diagnostics,
+        }
+    }
+
+    /// Advances the plant by the tick `begun` began (see [`Plant::begin_tick`]). If the plant changed since
+    /// (its state, tick or model), the start's rates are evaluated again: the result is always that of
+    /// [`Plant::tick`] with the begun tick's inputs.
+    pub fn finish_tick(&mut self, begun: &BegunTick) {
+        let bits = |x: &ContinuousState| x.to_array().map(f64::to_bits);
+        let same = begun.tick == self.state.tick
+            && begun.model_generation == self.model_generation
+            && begun.chopper_on == self.state.chopper_on
+            && begun.theta_jam_rad.to_bits() == self.state.theta_jam_rad.to_bits()
+            && bits(&begun.x) == bits(&self.state.x);
+        if same {
+            self.drive = begun.drive;
+            self.advance(Some(&begun.rates));
+        } else {
+            self.tick(&begun.inputs);
+        }
     }
 
     /// The active faults.
@@ -670,6 +794,7 @@ impl Plant {
         }
         self.state.sensors.on_inject(fault, self.time_s());
         self.model = Model::new(&self.params, &self.state.faults);
+        self.model_generation += 1;
         self.project_currents();
         Ok(())
     }
@@ -681,6 +806,7 @@ impl Plant {
             self.state.bridge_tripped = false;
         }
         self.model = Model::new(&self.params, &self.state.faults);
+        self.model_generation += 1;
     }
 
     fn project_currents(&mut self) {
@@ -720,15 +846,22 @@ impl Plant {
     /// Sets the drive from `inputs` without advancing (the next [`Plant::diagnostics`] and the sensor sample
     /// see it); [`Plant::tick`] does this itself.
     pub fn set_drive(&mut self, inputs: &Inputs) {
-        self.drive = Drive::new(&self.params, &self.model, &self.state, inputs);
+        self.drive = self.drive_for(inputs);
         self.take_sample();
     }
 
     /// Advances the plant by one tick with `inputs` held over it, then samples the sensors.
     pub fn tick(&mut self, inputs: &Inputs) {
-        self.drive = Drive::new(&self.params, &self.model, &self.state, inputs);
+        self.drive = self.drive_for(inputs);
+        self.advance(None);
+    }
+
+    /// The tick under `self.drive`; `first_rates`: the rates at the present state under it, when known.
+    fn advance(&mut self, first_rates: Option<&ContinuousState>) {
+        let mut first_rates = first_rates.copied();
         if let Some(w) = self.drive.omega_imposed {
             self.state.x.omega_m_rad_s = w;
+            first_rates = None;
         }
         let n = self.params.integrator.substeps_per_tick.max(1);
         let h = self.params.integrator.tick_s() / f64::from(n);
@@ -737,7 +870,10 @@ impl Plant {
         } else {
             for _ in 0..n {
                 let (m, d) = (&self.model, &self.drive);
-                self.state.x = rk4_step(&self.state.x, h, |x| evaluate(x, m, d).0);
+                self.state.x = match first_rates.take() {
+                    Some(k1) => rk4_step_from(&self.state.x, h, &k1, |x| evaluate(x, m, d).0),
+                    None => rk4_step(&self.state.x, h, |x| evaluate(x, m, d).0),
+                };
                 self.after_substep();
             }
         }
@@ -784,14 +920,14 @@ impl Plant {
     }
 
     fn take_sample(&mut self) {
-        let diag = evaluate(&self.state.x, &self.model, &self.drive).1;
+        let i_out = output_currents(&self.state.x, &self.model, &self.drive);
         let x = &self.state.x;
         let truth = SensorTruth {
             jack_position_m: x.x_jack_m(),
             motor_speed_rad_s: x.omega_m_rad_s,
             rotor_angle_rad: x.theta_m_rad,
-            phase_current_a_a: diag.i_out_a[0],
-            phase_current_b_a: diag.i_out_a[1],
+            phase_current_a_a: i_out[0],
+            phase_current_b_a: i_out[1],
             dc_bus_voltage_v: x.v_dc_v,
             chamber1_pressure_pa: x.p1_pa,
             chamber2_pressure_pa: x.p2_pa,

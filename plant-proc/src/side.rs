@@ -15,7 +15,7 @@ use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
 use rt_core::contract::scenario::{tick_of, PositionFeedback, Scenario};
 
 use crate::faults::PlantFault;
-use crate::plant::{Inputs, Plant, PlantError};
+use crate::plant::{BegunTick, Inputs, Plant, PlantError};
 use crate::sensors::SensorSample;
 use crate::state::ContinuousState;
 
@@ -623,9 +623,11 @@ impl PlantSide {
             gust_nm: 0.0,
             motor_speed_override_rad_s: None,
         };
-        self.record(k, t, &inputs, row);
+        // The record of tick k and the tick's first rate evaluation are one evaluation at x_k.
+        let begun = self.plant.begin_tick(&inputs);
+        self.record(k, t, &begun, row);
         if physics {
-            self.plant.tick(&inputs);
+            self.plant.finish_tick(&begun);
         }
     }
 
@@ -645,9 +647,9 @@ impl PlantSide {
         }
     }
 
-    fn record(&self, k: u64, t: f64, inputs: &Inputs, row: &mut [f64]) {
+    fn record(&self, k: u64, t: f64, begun: &BegunTick, row: &mut [f64]) {
         let x = &self.plant.state().x;
-        let d = self.plant.diagnostics_with(inputs);
+        let (d, inputs) = (&begun.diagnostics, begun.inputs());
         let y = self.plant.sensors();
         let c = &self.applied;
         let vals = [

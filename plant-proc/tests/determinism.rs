@@ -120,3 +120,41 @@ fn switching_model_matches_the_averaged_mean_and_shows_ripple() {
     let (s2, _) = hold_run(&sw, 300);
     assert_eq!(s.state_bytes(), s2.state_bytes());
 }
+
+/// A tick begun (its start's rates and diagnostics evaluated once, for the record) and finished is the tick
+/// `Plant::tick` runs, bit for bit: nominal, with an imposed motor speed, after a fault injected between begin
+/// and finish, and after the state was changed between them.
+#[test]
+fn begun_and_finished_ticks_equal_plain_ticks() {
+    let params = noisy();
+    let mut a = Plant::trimmed(&params, 8.75, 5000.0, 500.0).unwrap();
+    let mut b = a.clone();
+    for k in 0..300u32 {
+        let vq = 4.0 + 20.0 * f64::from(k % 50) / 50.0;
+        let [ka, kb, kc] = a.duties_for_dq_voltage(-0.3, vq);
+        let mut u = Inputs {
+            ka,
+            kb,
+            kc,
+            altitude_m: 5000.0 + f64::from(k / 100),
+            ..a.trim_inputs().unwrap()
+        };
+        if (100..110).contains(&k) {
+            u.motor_speed_override_rad_s = Some(50.0);
+        }
+        let begun = b.begin_tick(&u);
+        assert_eq!(begun.diagnostics, a.diagnostics_with(&u), "tick {k}");
+        if k == 150 {
+            a.inject(PlantFault::PumpLeakageGrowth, 4.0).unwrap();
+            b.inject(PlantFault::PumpLeakageGrowth, 4.0).unwrap();
+        }
+        if k == 200 {
+            a.continuous_mut().omega_m_rad_s += 1.0;
+            b.continuous_mut().omega_m_rad_s += 1.0;
+        }
+        a.tick(&u);
+        b.finish_tick(&begun);
+        assert_eq!(a.state_bytes(), b.state_bytes(), "tick {k}");
+        assert_eq!(a.diagnostics(), b.diagnostics(), "tick {k}");
+    }
+}
