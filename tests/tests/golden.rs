@@ -74,7 +74,7 @@ fn every_builtin_scenario_has_its_golden_in_process_hash() {
             &std::fs::read_to_string(dir.join("report.json")).expect("report.json"),
         )
         .expect("report JSON");
-        let hash = report["trace_sha256"].as_str().unwrap_or_default();
+        let hash = report["trace_blake3"].as_str().unwrap_or_default();
         if hash != golden[name] {
             changed.push(format!("{name}: {hash} (golden {})", golden[name]));
         }

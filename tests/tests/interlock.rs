@@ -267,8 +267,8 @@ fn process_fault_twins_are_the_same_in_process_and_in_lockstep() {
         );
         assert!(b.join("report.json").is_file(), "{n}: {}", r.stderr);
         assert_eq!(
-            report(&a)["trace_sha256"],
-            report(&b)["trace_sha256"],
+            report(&a)["trace_blake3"],
+            report(&b)["trace_blake3"],
             "{n}: in-process and lockstep"
         );
         assert_eq!(r.status.code(), Some(0), "{n}: {}", r.stdout);

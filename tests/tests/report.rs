@@ -96,7 +96,7 @@ fn a_diverging_plant_fails_with_its_reason_in_process_and_in_lockstep() {
     assert_eq!(rl["result"], "fail");
     assert_eq!(rl["failures"][0], reason.as_str(), "{}", rl["failures"]);
     assert_eq!(rl["divergence"], rs["divergence"]);
-    assert_eq!(rl["trace_sha256"], rs["trace_sha256"], "contract 1");
+    assert_eq!(rl["trace_blake3"], rs["trace_blake3"], "contract 1");
     assert_metrics_null(&rl);
     // Both processes ran to the end: the physics stopped, the run did not.
     assert_eq!(rl["ticks"], rs["ticks"]);

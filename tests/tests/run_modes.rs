@@ -35,7 +35,7 @@ fn lockstep_hash_equals_in_process_hash() {
         assert_eq!(sim["mode"], "in-process");
         assert_eq!(ls["mode"], "lockstep");
         assert_eq!(
-            sim["trace_sha256"], ls["trace_sha256"],
+            sim["trace_blake3"], ls["trace_blake3"],
             "{scenario}: contract 1"
         );
         assert_eq!(ls["counters"]["late_commands"], 0);
@@ -98,7 +98,7 @@ fn realtime_run_accounts_for_every_tick_and_replays_identically() {
     assert_eq!(r.status.code(), Some(0), "{} {}", r.stdout, r.stderr);
     assert_eq!(
         r.stdout.trim(),
-        format!("identical {}", rt["trace_sha256"].as_str().unwrap())
+        format!("identical {}", rt["trace_blake3"].as_str().unwrap())
     );
     // A run with no miss at all has the lockstep hash (contract 2); asserted only on such runs.
     let clean = c["late_commands"] == 0
@@ -109,7 +109,7 @@ fn realtime_run_accounts_for_every_tick_and_replays_identically() {
             &["run", "paper-case", "--mode", "lockstep"],
             &base.path().join("ls"),
         );
-        assert_eq!(rt["trace_sha256"], ls["trace_sha256"]);
+        assert_eq!(rt["trace_blake3"], ls["trace_blake3"]);
     } else {
         eprintln!(
             "real-time run had {} late commands and {} skips: contract 2 not checkable on this run",
@@ -209,7 +209,7 @@ fn two_concurrent_runs_keep_their_own_data() {
     // Each has its own data: its hash is its in-process hash.
     for (dir, sc) in [(&a, "paper-case"), (&b, "corner-0km-800kmh")] {
         let (_, sim) = run_json(&["sim", sc], &dir.with_extension("sim"));
-        assert_eq!(report(dir)["trace_sha256"], sim["trace_sha256"], "{sc}");
+        assert_eq!(report(dir)["trace_blake3"], sim["trace_blake3"], "{sc}");
     }
 }
 

@@ -1,18 +1,29 @@
-//! The trace hash of docs/DESIGN.md section 2, the determinism contract: SHA-256 over the little-endian bytes of
-//! the `f64` value of every recorded signal at every tick, in column order. Wall-clock columns (`wall_...`)
+//! The trace hash of docs/DESIGN.md section 2, the determinism contract: BLAKE3 over the little-endian bytes
+//! of the `f64` value of every recorded signal at every tick, in column order. Wall-clock columns (`wall_...`)
 //! are left out; nothing else goes in (no names, no row count, no separators), so the hash does not depend on
-//! the CSV's formatting or decimation, only on the values. Printed as 64 lowercase hex digits.
+//! the CSV's formatting or decimation, only on the values. Printed as 64 lowercase hex digits (report.json
+//! `trace_blake3`).
+//!
+//! BLAKE3 rather than SHA-256 (which eha used up to 0ffb8ad, under the key `trace_blake3`): the hash sees every
+//! tick, 544 bytes a tick at 10 kHz, and on this project's machines (no SHA extensions) SHA-256 ran at about
+//! 90-400 MB/s, the slowest thing in a run. BLAKE3 is as strong, and fed whole blocks it uses the CPU's vector
+//! units: about 19 times faster here (docs/DESIGN.md section 8). The bytes hashed are defined per row; the
+//! hasher buffers them into blocks of [`HASH_BLOCK_BYTES`] only for speed: the hash is the same however the
+//! rows are fed.
 
 use std::ops::Range;
 
-use sha2::{Digest, Sha256};
-
 use super::trace::TraceSchema;
+
+/// Bytes gathered before one call into BLAKE3: enough for 64 of its 1 KiB chunks, hashed in parallel lanes.
+pub const HASH_BLOCK_BYTES: usize = 64 * 1024;
 
 /// Incremental trace hash: one call per tick.
 #[derive(Debug, Clone)]
 pub struct TraceHasher {
-    sha: Sha256,
+    blake: blake3::Hasher,
+    /// The hashed bytes not yet given to `blake`, fewer than [`HASH_BLOCK_BYTES`] plus a row.
+    pending: Vec<u8>,
     /// Byte ranges of a row's little-endian image that enter the hash: the runs of consecutive non-wall
     /// columns, merged.
     runs: Vec<Range<usize>>,
@@ -39,37 +50,52 @@ impl TraceHasher {
                 _ => runs.push(r),
             }
         }
+        let row_bytes = 8 * hashed.len();
         TraceHasher {
-            sha: Sha256::new(),
+            blake: blake3::Hasher::new(),
+            pending: Vec::with_capacity(HASH_BLOCK_BYTES + row_bytes),
             runs,
-            row_bytes: 8 * hashed.len(),
+            row_bytes,
         }
     }
 
     /// Adds one row given as the little-endian bytes of all its columns (8 per column, schema order).
+    /// Allocates nothing.
     #[inline]
     pub fn update_row_le_bytes(&mut self, bytes: &[u8]) {
         debug_assert_eq!(bytes.len(), self.row_bytes);
         for r in &self.runs {
             if let Some(b) = bytes.get(r.clone()) {
-                self.sha.update(b);
+                self.pending.extend_from_slice(b);
             }
         }
+        self.flush_full();
     }
 
     /// Adds one row of values (all columns, schema order). Allocates nothing.
+    #[inline]
     pub fn update_row(&mut self, row: &[f64]) {
         debug_assert_eq!(8 * row.len(), self.row_bytes);
         for r in &self.runs {
             for v in row.get(r.start / 8..r.end / 8).unwrap_or(&[]) {
-                self.sha.update(v.to_le_bytes());
+                self.pending.extend_from_slice(&v.to_le_bytes());
             }
+        }
+        self.flush_full();
+    }
+
+    #[inline]
+    fn flush_full(&mut self) {
+        if self.pending.len() >= HASH_BLOCK_BYTES {
+            self.blake.update(&self.pending);
+            self.pending.clear();
         }
     }
 
     /// The hash, 64 lowercase hex digits.
-    pub fn finish_hex(self) -> String {
-        to_hex(&self.sha.finalize())
+    pub fn finish_hex(mut self) -> String {
+        self.blake.update(&self.pending);
+        to_hex(self.blake.finalize().as_bytes())
     }
 }
 
@@ -118,7 +144,7 @@ mod tests {
         for r in rows {
             w.push(r).unwrap();
         }
-        w.finish().unwrap().trace_sha256
+        w.finish().unwrap().trace_blake3
     }
 
     fn rows() -> Vec<Vec<f64>> {
@@ -130,19 +156,36 @@ mod tests {
     #[test]
     fn empty_trace_is_the_hash_of_nothing() {
         let h = TraceHasher::new(&schema(&["a_m"]));
+        // BLAKE3 of the empty input, from the BLAKE3 specification's test vectors.
         assert_eq!(
             h.finish_hex(),
-            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+            "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262"
         );
     }
 
     #[test]
-    fn known_vector_is_sha256_of_the_le_bytes() {
+    fn known_vector_is_blake3_of_the_le_bytes() {
         // 1.0 is 0x3FF0000000000000: LE bytes 00 00 00 00 00 00 F0 3F.
         let mut h = TraceHasher::new(&schema(&["a_m"]));
         h.update_row(&[1.0]);
-        let expect = to_hex(&Sha256::digest([0, 0, 0, 0, 0, 0, 0xF0, 0x3F]));
+        let expect = to_hex(blake3::hash(&[0, 0, 0, 0, 0, 0, 0xF0, 0x3F]).as_bytes());
         assert_eq!(h.finish_hex(), expect);
+    }
+
+    #[test]
+    fn the_hash_does_not_depend_on_the_blocks_it_is_fed_in() {
+        // Rows of 3 columns: 24 bytes, so a block boundary falls inside a row and many rows span blocks.
+        let s = schema(&["t_s", "a_m", "b_v"]);
+        let r: Vec<Vec<f64>> = (0..3 * HASH_BLOCK_BYTES / 24 + 7)
+            .map(|k| vec![k as f64, (k as f64).sin(), -(k as f64)])
+            .collect();
+        let mut h = TraceHasher::new(&s);
+        let mut all = Vec::new();
+        for v in &r {
+            h.update_row(v);
+            all.extend(v.iter().flat_map(|x| x.to_le_bytes()));
+        }
+        assert_eq!(h.finish_hex(), to_hex(blake3::hash(&all).as_bytes()));
     }
 
     #[test]

@@ -64,10 +64,18 @@ pub fn run(args: &ReplayArgs) -> CliResult {
         .map_err(|e| bad("schedule.json", e.to_string()))?;
     let report: serde_json::Value = serde_json::from_str(&read(dir, "report.json")?)
         .map_err(|e| bad("report.json", e.to_string()))?;
-    let expected = report["trace_sha256"]
-        .as_str()
-        .ok_or_else(|| bad("report.json", "no trace_sha256".into()))?
-        .to_string();
+    let expected = match (report["trace_blake3"].as_str(), report.get("trace_sha256")) {
+        (Some(h), _) => h.to_string(),
+        (None, Some(_)) => {
+            return Err(bad(
+                "report.json",
+                "has `trace_sha256`: a run of an eha older than the BLAKE3 trace hash (0ffb8ad and before); \
+                 replay it with that version"
+                    .into(),
+            ))
+        }
+        (None, None) => return Err(bad("report.json", "no trace_blake3".into())),
+    };
 
     // No twins: the applied inputs say what the real faults and the real supervisor did.
     let mut plant = PlantSide::new(&plant_p, &scenario, cfg.period_ns)
@@ -170,8 +178,8 @@ pub fn run(args: &ReplayArgs) -> CliResult {
     if args.json {
         let v = serde_json::json!({
             "identical": identical,
-            "trace_sha256": got,
-            "run_trace_sha256": expected,
+            "trace_blake3": got,
+            "run_trace_blake3": expected,
             "first_difference": first_diff,
         });
         println!("{v}");

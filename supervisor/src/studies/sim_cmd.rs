@@ -59,7 +59,7 @@ pub struct RunReport {
     pub ticks: u64,
     pub wall_s: f64,
     pub realtime_factor: f64,
-    pub trace_sha256: String,
+    pub trace_blake3: String,
     pub setpoints: Vec<SetpointReport>,
     pub interlock: InterlockReport,
     pub counters: Counters,
@@ -135,7 +135,7 @@ pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunR
         } else {
             0.0
         },
-        trace_sha256: run.trace.trace_sha256.clone(),
+        trace_blake3: run.trace.trace_blake3.clone(),
         setpoints: eval.setpoints,
         interlock,
         counters: Counters {
@@ -341,7 +341,7 @@ fn print_summary(dir: &Path, r: &RunReport) {
         "  counters: late commands {}, controller skips {}, stalls {} ({} ns), overruns {}, dropped records {}",
         c.late_commands, c.controller_skips, c.stalls, c.stall_ns_total, c.overruns, c.dropped_records
     );
-    println!("  trace sha256 {}", r.trace_sha256);
+    println!("  trace blake3 {}", r.trace_blake3);
     if r.checks.is_empty() {
         if r.divergence.is_some() {
             println!("  checks: none evaluated (the plant diverged)");

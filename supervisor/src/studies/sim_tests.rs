@@ -168,8 +168,8 @@ fn trace_hash_is_deterministic_and_sensitive() {
     let ha = run_in_process(&mut a, &opts(10))
         .unwrap()
         .trace
-        .trace_sha256;
-    let hb = run_in_process(&mut b, &opts(1)).unwrap().trace.trace_sha256;
+        .trace_blake3;
+    let hb = run_in_process(&mut b, &opts(1)).unwrap().trace.trace_blake3;
     assert_eq!(ha, hb, "same scenario twice, other decimation: same hash");
     let text = super::scenarios::BUILTINS[0].1.replace(
         "[expect]",
@@ -179,7 +179,7 @@ fn trace_hash_is_deterministic_and_sensitive() {
     let hc = run_in_process(&mut c, &opts(10))
         .unwrap()
         .trace
-        .trace_sha256;
+        .trace_blake3;
     assert_ne!(ha, hc, "a changed parameter changes the hash");
 }
 

@@ -122,7 +122,7 @@ impl RowSink {
             None => 0,
         };
         Ok(TraceOutcome {
-            trace_sha256: self.hasher.finish_hex(),
+            trace_blake3: self.hasher.finish_hex(),
             rows: self.rows,
             csv_rows,
             records_rows,

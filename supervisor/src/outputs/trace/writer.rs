@@ -89,7 +89,7 @@ impl TraceFiles {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TraceOutcome {
     /// The trace hash of docs/DESIGN.md section 2, lowercase hex.
-    pub trace_sha256: String,
+    pub trace_blake3: String,
     /// Rows pushed (and hashed): one per tick.
     pub rows: u64,
     /// Rows written to `trace.csv` (0 without a CSV).
@@ -397,23 +397,22 @@ mod tests {
         let dir2 = tmp_dir("h2");
         let a = run(&dir1, 10, true, 3000, true);
         let b = run(&dir2, 1, false, 3000, false);
-        assert_eq!(a.trace_sha256, b.trace_sha256);
+        assert_eq!(a.trace_blake3, b.trace_blake3);
         assert_eq!(a.records_rows, 3000);
         assert_eq!(b.csv_rows, 3000);
         assert_eq!(
             hash_records_file(&dir1.join(RECORDS_BIN)).unwrap(),
-            a.trace_sha256
+            a.trace_blake3
         );
-        // Independent computation: SHA-256 over the LE bytes of the 4 non-wall columns of every row.
-        use sha2::{Digest, Sha256};
-        let mut h = Sha256::new();
+        // Independent computation: BLAKE3 over the LE bytes of the 4 non-wall columns of every row.
+        let mut h = blake3::Hasher::new();
         for k in 0..3000 {
             for v in &row_of(k)[..4] {
-                h.update(v.to_le_bytes());
+                h.update(&v.to_le_bytes());
             }
         }
-        let expect: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-        assert_eq!(a.trace_sha256, expect);
+        let expect = h.finalize().to_hex().to_string();
+        assert_eq!(a.trace_blake3, expect);
         std::fs::remove_dir_all(&dir1).unwrap();
         std::fs::remove_dir_all(&dir2).unwrap();
     }

@@ -418,7 +418,7 @@ mod tests {
             max_hold_error_deg: None,
             max_chamber_pressure_bar: None,
             final_surface_angle_deg: None,
-            trace_sha256: String::new(),
+            trace_blake3: String::new(),
             run_dir: String::new(),
             error: String::new(),
             wall_s: 0.0,

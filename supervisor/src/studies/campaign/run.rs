@@ -68,7 +68,7 @@ pub struct Row {
     /// Max of both chamber pressures over the run, bar (absolute).
     pub max_chamber_pressure_bar: Option<f64>,
     pub final_surface_angle_deg: Option<f64>,
-    pub trace_sha256: String,
+    pub trace_blake3: String,
     /// The entry's run directory, relative to the campaign's (empty when not kept).
     pub run_dir: String,
     /// What went wrong for an `error` outcome.
@@ -287,7 +287,7 @@ fn base_row(e: &Entry, run_dir: String) -> Row {
         max_hold_error_deg: None,
         max_chamber_pressure_bar: None,
         final_surface_angle_deg: None,
-        trace_sha256: String::new(),
+        trace_blake3: String::new(),
         run_dir,
         error: String::new(),
         wall_s: 0.0,
@@ -319,7 +319,7 @@ fn row_of(
     // when it is `fail`; `pass`, `ran` - nothing was checked - or any value this version does not know
     // count as nothing failed). A fault entry is judged by the campaign's outcome alone.
     let run_result = report["result"].as_str().unwrap_or("ran");
-    r.trace_sha256 = report["trace_sha256"].as_str().unwrap_or("").to_string();
+    r.trace_blake3 = report["trace_blake3"].as_str().unwrap_or("").to_string();
     let events = report["interlock"]["events"]
         .as_array()
         .cloned()
