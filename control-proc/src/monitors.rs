@@ -246,7 +246,8 @@ impl Band {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MonitorConfig {
     /// Trip when the sample has not advanced (or is this many ticks older than the controller's tick) for
-    /// this many consecutive ticks. Default 10 (1 ms at 10 kHz), like the plant's watchdog.
+    /// this many consecutive ticks. Default 1 ms in ticks of the base period (10 at 10 kHz, 50 at 50 kHz),
+    /// like the plant's watchdog.
     pub stale_ticks: u32,
     pub jack_position_m: Band,
     pub jack_rate_max_m_s: f64,
@@ -289,7 +290,7 @@ impl MonitorConfig {
         let surface_rate_max = rod_rate_max / n.lever_arm_m; // about 50 deg/s
         let ticks_per_s = 1e9 / n.base_period_ns as f64;
         Self {
-            stale_ticks: 10,
+            stale_ticks: rt_core::contract::interlock::scaled_ticks(10, n.base_period_ns) as u32,
             // Stroke plus 5 mm: beyond it the sensor is wrong.
             jack_position_m: Band::new(-n.jack_half_stroke_m - 0.005, n.jack_half_stroke_m + 0.005),
             // Three times the no-load rod speed.

@@ -6,7 +6,8 @@
 //!
 //! The controller layer of the interlock (docs/DESIGN.md section 4) lives here too, as a function of the tick,
 //! the inputs and the scenario only, so in-process, lockstep and real-time runs agree:
-//! - the monitors' stale-sample threshold is the scenario's `interlock.stale_sample_ticks`;
+//! - the monitors' stale-sample threshold is the scenario's `interlock.stale_sample_ticks` (stated at 10 kHz,
+//!   counted in ticks of the run's period: `InterlockPolicy::stale_sample_ticks_at`);
 //! - loss of command (`loss_of_command`): the set point is NaN on the planned ticks and the
 //!   `SetpointInvalid` monitor trips (drive off, mode valve to damping, latched);
 //! - ticks that bring no sample at all ([`ControlSide::skip`]) count towards the `StaleSample` trip:
@@ -86,7 +87,10 @@ pub fn config_for(nominal: &NominalModel, p: &EhaParams, scenario: &Scenario) ->
         ScenarioFeedback::Jack => PositionFeedback::JackPosition,
         ScenarioFeedback::Surface => PositionFeedback::SurfaceAngle,
     };
-    cfg.monitors.stale_ticks = scenario.interlock.stale_sample_ticks.max(1);
+    cfg.monitors.stale_ticks = scenario
+        .interlock
+        .stale_sample_ticks_at(nominal.base_period_ns)
+        .max(1);
     cfg
 }
 

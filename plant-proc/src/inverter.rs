@@ -210,4 +210,47 @@ mod tests {
             );
         }
     }
+
+    /// Time each leg is high over `[t0, t1)`, integrated the way the plant's switching tick does it.
+    fn high_time(duties: &[f64; 3], period: f64, t0: f64, t1: f64) -> [f64; 3] {
+        let mut edges = [0.0; 128];
+        let n = carrier_edges(duties, period, t0, t1, &mut edges);
+        let (mut high, mut t) = ([0.0; 3], t0);
+        for &b in edges[..n].iter().chain([t1].iter()) {
+            let s = leg_states(duties, period, 0.5 * (t + b));
+            for k in 0..3 {
+                high[k] += s[k] * (b - t);
+            }
+            t = b;
+        }
+        high
+    }
+
+    #[test]
+    fn a_tick_as_long_as_the_carrier_or_shorter_keeps_the_duty() {
+        let period = 50e-6;
+        // 0 and 1 put both edges of a leg on the period's ends or its middle.
+        let duties = [0.0, 0.37, 1.0];
+        // Tick = carrier period (20 kHz ticks at the default 20 kHz carrier): one period per tick.
+        let h = high_time(&duties, period, 0.0, period);
+        for k in 0..3 {
+            assert!((h[k] / period - duties[k]).abs() < 1e-12, "{k}: {h:?}");
+        }
+        // 20 us ticks (50 kHz): the carrier phase moves 0.4 period per tick; five ticks are two periods.
+        let tick = 20e-6;
+        let mut total = [0.0; 3];
+        for j in 0..5u32 {
+            let t0 = (f64::from(j) * tick) % period;
+            let h = high_time(&duties, period, t0, t0 + tick);
+            for k in 0..3 {
+                total[k] += h[k];
+            }
+        }
+        for k in 0..3 {
+            assert!(
+                (total[k] / (5.0 * tick) - duties[k]).abs() < 1e-9,
+                "{k}: {total:?}"
+            );
+        }
+    }
 }

@@ -217,7 +217,7 @@ impl PlantInterlock {
             .collect();
         let reset_ticks = policy.reset_ticks(period_ns).collect();
         Ok(PlantInterlock {
-            watchdog: CommandWatchdog::new(policy.watchdog_ticks),
+            watchdog: CommandWatchdog::new(policy.watchdog_ticks_at(period_ns)),
             twin_lost: plan.supervisor_lost_tick(&policy, period_ns),
             plant_dead_from: plan.plant_killed_at(),
             policy,

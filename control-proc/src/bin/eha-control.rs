@@ -503,7 +503,7 @@ fn run_realtime(
         MonotonicClock,
         FollowerConfig {
             period_ns: period,
-            stale_ticks: side.policy().stale_sample_ticks,
+            stale_ticks: side.policy().stale_sample_ticks_at(period),
             look_every_ns: LOOK_EVERY_TICKS * period,
             end_tick: cfg.ticks,
             // A plant silent this long is gone; the supervisor will have latched long before.

@@ -37,9 +37,11 @@ use super::payloads::{InterlockLayer, InterlockReason};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InterlockPolicy {
-    /// Plant: consecutive late ticks that trip the command watchdog (N), 2 to 10000.
+    /// Plant: consecutive late ticks that trip the command watchdog (N), 2 to 10000, in ticks of 100 us
+    /// (a run at another period counts the same time: [`InterlockPolicy::watchdog_ticks_at`]).
     pub watchdog_ticks: u32,
-    /// Controller: ticks without a fresh sensor sample that trip its stale-sample monitor, 2 to 10000.
+    /// Controller: ticks without a fresh sensor sample that trip its stale-sample monitor, 2 to 10000, in
+    /// ticks of 100 us ([`InterlockPolicy::stale_sample_ticks_at`]).
     pub stale_sample_ticks: u32,
     /// Supervisor: a child whose status heartbeat does not move for this long trips, ms, 1 to 60000.
     pub heartbeat_deadline_ms: u32,
@@ -48,11 +50,13 @@ pub struct InterlockPolicy {
     pub supervisor_deadline_ms: u32,
     /// Supervisor: no overrun decision before this much of the run has gone, ms, 0 to 3600000.
     pub overrun_grace_ms: u32,
-    /// Supervisor: consecutive deadline misses of one process that trip, 1 to 1000000.
+    /// Supervisor: consecutive deadline misses of one process that trip, 1 to 1000000, counted at 10 kHz
+    /// (scaled to the run's period).
     pub overrun_consecutive_max: u32,
     /// Supervisor: length of the (tumbling) window the per-window limit counts in, ms, 1 to 3600000.
     pub overrun_window_ms: u32,
-    /// Supervisor: deadline misses of one process in one window that trip, 1 to 100000000.
+    /// Supervisor: deadline misses of one process in one window that trip, 1 to 100000000, counted at
+    /// 10 kHz (scaled to the run's period: the same fraction of the window's ticks).
     pub overrun_window_max: u32,
     /// Soak: after a trip the supervisor resets the interlock by itself after `rearm_after_ms`.
     pub rearm: bool,
@@ -101,6 +105,20 @@ fn within(field: &'static str, v: u32, lo: u32, hi: u32) -> Result<(), PolicyErr
             hi: hi.to_string(),
         })
     }
+}
+
+/// The period the tick-counted thresholds are stated at: 100 us (10 kHz). `watchdog_ticks`,
+/// `stale_sample_ticks`, `overrun_consecutive_max`, `overrun_window_max` and a scenario's
+/// `expect.trip_within_ticks` count ticks of this period; a run at another period counts
+/// [`scaled_ticks`] of its own, so each threshold keeps its meaning in time (docs/DESIGN.md section 4).
+pub const REFERENCE_PERIOD_NS: u64 = 100_000;
+
+/// `n` ticks of [`REFERENCE_PERIOD_NS`] in ticks of `period_ns`: the same time, rounded up to a whole
+/// tick, at least 1. The identity at 100 us.
+pub fn scaled_ticks(n: u64, period_ns: u64) -> u64 {
+    (n.saturating_mul(REFERENCE_PERIOD_NS))
+        .div_ceil(period_ns.max(1))
+        .max(1)
 }
 
 /// Milliseconds to ticks of `period_ns`, at least 1.
@@ -161,12 +179,28 @@ impl InterlockPolicy {
         Ok(())
     }
 
+    /// The plant's watchdog threshold at `period_ns`, ticks (`watchdog_ticks` is stated at 10 kHz).
+    pub fn watchdog_ticks_at(&self, period_ns: u64) -> u32 {
+        scaled_u32(self.watchdog_ticks, period_ns)
+    }
+
+    /// The controller's stale-sample threshold at `period_ns`, ticks (`stale_sample_ticks` is stated at
+    /// 10 kHz).
+    pub fn stale_sample_ticks_at(&self, period_ns: u64) -> u32 {
+        scaled_u32(self.stale_sample_ticks, period_ns)
+    }
+
     /// The scenario's reset ticks, in order.
     pub fn reset_ticks(&self, period_ns: u64) -> impl Iterator<Item = u64> + '_ {
         self.resets_s
             .iter()
             .map(move |&t| super::scenario::tick_of(t, period_ns))
     }
+}
+
+/// [`scaled_ticks`] of a u32 threshold, saturating at `u32::MAX`.
+fn scaled_u32(n: u32, period_ns: u64) -> u32 {
+    u32::try_from(scaled_ticks(u64::from(n), period_ns)).unwrap_or(u32::MAX)
 }
 
 /// One trip of one layer.
@@ -296,7 +330,8 @@ pub enum OverrunLimit {
 }
 
 /// The supervisor's overrun policy for one process, in ticks: consecutive misses, misses per tumbling
-/// window, nothing decided during the grace period. Fed with cumulative counts (real time: each status at
+/// window (both counts stated at 10 kHz and scaled to the run's period), nothing decided during the grace
+/// period. Fed with cumulative counts (real time: each status at
 /// 1 kHz; logical twin: every tick), so it decides the same on the same observations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct OverrunMonitor {
@@ -317,9 +352,9 @@ impl OverrunMonitor {
             } else {
                 ms_to_ticks(p.overrun_grace_ms, period_ns)
             },
-            consecutive_max: u64::from(p.overrun_consecutive_max),
+            consecutive_max: scaled_ticks(u64::from(p.overrun_consecutive_max), period_ns),
             window_ticks: ms_to_ticks(p.overrun_window_ms, period_ns),
-            window_max: u64::from(p.overrun_window_max),
+            window_max: scaled_ticks(u64::from(p.overrun_window_max), period_ns),
             window: 0,
             window_start_total: 0,
             last_total: 0,
@@ -506,6 +541,22 @@ mod tests {
             t = t.or(w.observe(k, true, true));
         }
         assert_eq!(t, Some((1030, 1039)));
+    }
+
+    #[test]
+    fn tick_thresholds_keep_their_time_at_any_period() {
+        assert_eq!(scaled_ticks(10, 100_000), 10);
+        assert_eq!(scaled_ticks(10, 50_000), 20);
+        assert_eq!(scaled_ticks(10, 20_000), 50);
+        // Rounded up to a whole tick, never 0.
+        assert_eq!(scaled_ticks(10, 300_000), 4);
+        assert_eq!(scaled_ticks(1, 1_000_000), 1);
+        let p = InterlockPolicy::default();
+        assert_eq!(p.watchdog_ticks_at(20_000), 50);
+        assert_eq!(p.stale_sample_ticks_at(50_000), 20);
+        // The overrun counts: 200 misses per second at 10 kHz are 1000 at 50 kHz (the same 2 %).
+        let m = OverrunMonitor::new(&p, 20_000);
+        assert_eq!((m.consecutive_max, m.window_max), (100, 1000));
     }
 
     #[test]

@@ -311,7 +311,8 @@ pub struct Expect {
     /// The layer that must detect first: "plant", "controller" or "supervisor".
     #[serde(default)]
     pub trip_layer: Option<String>,
-    /// Detection latency bound (trip tick - fault tick).
+    /// Detection latency bound (trip tick - fault tick), in ticks of 100 us: a run at another period checks
+    /// the same time in its own ticks (`interlock::scaled_ticks`).
     #[serde(default)]
     pub trip_within_ticks: Option<u64>,
     /// After a tolerated fault: max |error| of the controlled variable, deg.

@@ -422,7 +422,8 @@ impl Guard {
                 plant_wake_late_ns: late(PLANT),
                 control_wake_late_ns: late(CONTROL),
                 host_stall: now_ns.saturating_sub(self.stall_seen_ns)
-                    < 2 * u64::from(self.policy.watchdog_ticks) * self.period_ns + 2_000_000
+                    < 2 * u64::from(self.policy.watchdog_ticks_at(self.period_ns)) * self.period_ns
+                        + 2_000_000
                     && self.last_stalls > 0,
             });
             if !first {

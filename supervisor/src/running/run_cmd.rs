@@ -39,7 +39,7 @@ use super::supervise::{Ports, Session, READY_TIMEOUT};
 use crate::error::{CliError, CliResult};
 use crate::outputs::run_dir::create_run_dir;
 use crate::outputs::trace::{TraceFiles, TraceOptions, TraceWriter};
-use crate::studies::scenarios::{load, Loaded};
+use crate::studies::scenarios::{load_at, Loaded};
 use crate::studies::sim::{operating_point, resolve_timing, trace_schema, RunTiming};
 use crate::studies::sim_cmd::{finish, write_run_dir};
 
@@ -87,6 +87,8 @@ pub struct RunArgs {
     /// Print the report as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rate: crate::studies::rate::RateArg,
 }
 
 /// What a caller other than `eha run` (the soak) changes in a run, and sees of it while it goes.
@@ -124,7 +126,7 @@ pub struct LoopView<'a> {
 
 /// `eha run`.
 pub fn run(args: &RunArgs) -> CliResult {
-    let l = load(args.scenario.as_deref())?;
+    let l = load_at(args.scenario.as_deref(), args.rate.period_ns()?)?;
     run_with(args, l, &mut RunHooks::default())
 }
 

@@ -191,7 +191,7 @@ fn realtime_events(
     use crate::studies::trips::role_name;
     use rt_core::contract::interlock::Trip;
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
-    let n = u64::from(l.scenario.interlock.watchdog_ticks);
+    let n = u64::from(l.scenario.interlock.watchdog_ticks_at(timing.period_ns));
     let window = 2 * n;
     let mut out = Vec::new();
     {

@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use super::run_cmd::{run_with, LoopView, RunArgs, RunHooks};
 use crate::error::{CliError, CliResult};
-use crate::studies::scenarios::load;
+use crate::studies::scenarios::load_at;
 use crate::tools::load::{Load, LoadKind};
 
 /// Highest wake-up latency the interval histograms hold (larger values are clamped and counted).
@@ -85,6 +85,8 @@ pub struct SoakArgs {
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rate: crate::studies::rate::RateArg,
 }
 
 /// The loop thread's kernel counters and the process's RSS, read from /proc.
@@ -373,8 +375,9 @@ fn soak_scenario(
     arg: Option<&str>,
     duration_s: f64,
     rearm: bool,
+    rate_ns: Option<u64>,
 ) -> Result<crate::studies::scenarios::Loaded, CliError> {
-    let mut l = load(arg)?;
+    let mut l = load_at(arg, rate_ns)?;
     let s = &mut l.scenario;
     let (cycle, segs, flight): (f64, Vec<Segment>, Vec<FlightPoint>) = if arg.is_none() {
         s.setpoint.initial_deg = 4.0;
@@ -480,6 +483,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         args.scenario.as_deref(),
         duration_ns as f64 * 1e-9,
         args.rearm,
+        args.rate.period_ns()?,
     )?;
     let run_args = RunArgs {
         scenario: None,
@@ -493,6 +497,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         withhold_commands: Vec::new(),
         no_pm_qos: args.no_pm_qos,
         json: false,
+        rate: crate::studies::rate::RateArg::default(),
     };
     // The interval files go where the run puts its directory; they are opened at the first loop pass.
     let mut state: Option<Intervals> = None;

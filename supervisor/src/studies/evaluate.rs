@@ -200,7 +200,13 @@ pub fn evaluate(
         });
     }
 
-    let checks = check(s, &setpoints, interlock, &series);
+    let checks = check(
+        s,
+        &setpoints,
+        interlock,
+        &series,
+        plant.integrator.tick_period_ns,
+    );
     let failures = checks
         .iter()
         .filter(|c| !c.passed())
@@ -258,11 +264,14 @@ fn trip_text(il: &InterlockReport) -> String {
     )
 }
 
+/// `period_ns`: the run's base period (`trip_within_ticks` is stated in ticks of 100 us and checked as the
+/// same time in the run's ticks).
 fn check(
     s: &Scenario,
     setpoints: &[SetpointReport],
     il: &InterlockReport,
     series: &Series<'_>,
+    period_ns: u64,
 ) -> Vec<Check> {
     let e = &s.expect;
     let mut f = Vec::new();
@@ -399,7 +408,8 @@ fn check(
                         declared: true,
                     });
                 }
-                if let (Some(b), false) = (e.trip_within_ticks, of_layer.is_empty()) {
+                if let (Some(within), false) = (e.trip_within_ticks, of_layer.is_empty()) {
+                    let b = rt_core::contract::interlock::scaled_ticks(within, period_ns);
                     let lat = of_layer
                         .iter()
                         .filter_map(|ev| ev.detection_latency_ticks)

@@ -5,6 +5,7 @@ pub mod campaign;
 pub mod evaluate;
 pub mod fault_scenarios;
 pub mod injected;
+pub mod rate;
 pub mod replay;
 pub mod scenarios;
 pub mod sim;
@@ -13,5 +14,7 @@ pub mod trips;
 
 #[cfg(test)]
 mod range_tests;
+#[cfg(test)]
+mod rate_tests;
 #[cfg(test)]
 mod sim_tests;

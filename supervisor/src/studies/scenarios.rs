@@ -70,6 +70,8 @@ pub struct Loaded {
     pub source: String,
     pub plant: EhaParams,
     pub controller: EhaParams,
+    /// The base period `--rate` asked for, ns (None: the scenario's or the parameter file's).
+    pub rate_ns: Option<u64>,
 }
 
 /// Loads `arg`: a file when it names an existing path or ends in `.toml`, else a built-in name; `None` is
@@ -95,6 +97,19 @@ pub fn load(arg: Option<&str>) -> Result<Loaded, CliError> {
             BUILTINS.iter().map(|b| b.0).collect::<Vec<_>>().join(", ")
         ))),
     }
+}
+
+/// [`load`], then at the base period `--rate` asks for (None: the scenario's own), checked the same way: the
+/// timing resolved and the sides built at that period.
+pub fn load_at(arg: Option<&str>, rate_ns: Option<u64>) -> Result<Loaded, CliError> {
+    let mut l = load(arg)?;
+    if let Some(ns) = rate_ns {
+        super::rate::apply(&mut l, ns)?;
+        let mut dry = l.clone();
+        let timing = super::sim::resolve_timing(&mut dry)?;
+        super::sim::InProcess::new(&dry, &timing)?;
+    }
+    Ok(l)
 }
 
 /// The magnitude check of the plant's fault kinds, for [`Limits`].
@@ -139,6 +154,7 @@ pub fn from_bytes(bytes: &[u8], source: &str) -> Result<Loaded, CliError> {
         source: source.to_string(),
         plant,
         controller,
+        rate_ns: None,
     };
     let mut dry = loaded.clone();
     let timing = super::sim::resolve_timing(&mut dry)?;

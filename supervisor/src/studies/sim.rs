@@ -12,6 +12,7 @@ use control_proc::{FaultCode, OperatingPoint};
 use plant_proc::side::{command_from_payload, sensors_payload, Command, PlantSide, PLANT_COLUMNS};
 use rt_core::contract::process_faults::{LogicalSupervisorEvent, ProcessFaultPlan};
 use rt_core::contract::scenario_check::{period_ns, DIVIDER_MAX, PERIOD_MAX_NS, PERIOD_MIN_NS};
+use rt_core::units::Ns;
 
 use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
@@ -23,35 +24,61 @@ use rt_core::contract::interlock::Trip;
 use rt_core::contract::payloads::InterlockLayer;
 use rt_core::contract::scenario::Scenario;
 
-/// Resolved timing of a run: the base period and the outer-loop divider.
+/// Resolved timing of a run: the base period and the outer-loop divider, and where each came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct RunTiming {
     pub period_ns: u64,
     pub outer_loop_divider: u32,
     pub ticks: u64,
+    /// `cli` (`--rate`), `scenario` (`timing.period`) or `parameters` (`integrator.tick_period_ns`).
+    pub period_from: &'static str,
+    /// `scenario` (`timing.outer_loop_divider`), `parameters` (`control.outer_loop_divider`, at the
+    /// parameter file's period) or `scaled` (the parameter file's outer period kept at another base
+    /// period: 10 at 10 kHz, 20 at 20 kHz, 50 at 50 kHz).
+    pub divider_from: &'static str,
 }
 
-/// Precedence: scenario `[timing]` > parameter file. The plant integrates exactly one period per tick.
+/// Precedence: `--rate` (`l.rate_ns`) > scenario `[timing]` > parameter file. The plant integrates
+/// exactly one period per tick. Unless the scenario sets the divider, the outer loops keep the parameter
+/// file's outer period (`tick_period_ns` x `outer_loop_divider`, 1 ms by default) at any base period; a
+/// base period that does not divide it is refused.
 pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
     let s = &l.scenario;
     let src = &l.source;
-    // The scenario's own values were checked on load (`Scenario::validate`); the parameter file's
-    // were checked by its own rules, which allow a wider range than a run does.
-    let period_ns = match &s.timing.period {
-        Some(p) => {
-            period_ns(p).map_err(|e| CliError::invalid(format!("{src}: `timing.period`: {e}")))?
-        }
-        None => l.plant.integrator.tick_period_ns,
+    let file_period_ns = l.plant.integrator.tick_period_ns;
+    // The scenario's own values were checked on load (`Scenario::validate`), `--rate` by its parser; the
+    // parameter file's were checked by its own rules, which allow a wider range than a run does.
+    let (period_ns, period_from) = match (l.rate_ns, &s.timing.period) {
+        (Some(ns), _) => (ns, "cli"),
+        (None, Some(p)) => (
+            period_ns(p).map_err(|e| CliError::invalid(format!("{src}: `timing.period`: {e}")))?,
+            "scenario",
+        ),
+        (None, None) => (file_period_ns, "parameters"),
     };
     if !(PERIOD_MIN_NS..=PERIOD_MAX_NS).contains(&period_ns) {
         return Err(CliError::invalid(format!(
             "{src}: `params.plant.integrator.tick_period_ns` = {period_ns}: out of range for a run (valid: {PERIOD_MIN_NS} to {PERIOD_MAX_NS} ns)"
         )));
     }
-    let divider = s
-        .timing
-        .outer_loop_divider
-        .unwrap_or(l.controller.control.outer_loop_divider);
+    let file_divider = l.controller.control.outer_loop_divider;
+    let (divider, divider_from) = match s.timing.outer_loop_divider {
+        Some(d) => (d, "scenario"),
+        None if period_ns == file_period_ns => (file_divider, "parameters"),
+        None => {
+            let outer_ns = file_period_ns * u64::from(file_divider);
+            if !outer_ns.is_multiple_of(period_ns) {
+                return Err(CliError::invalid(format!(
+                    "{src}: base period {} does not divide the outer loops' period {} (parameter file: {} x {file_divider}): set `timing.outer_loop_divider`",
+                    Ns(period_ns),
+                    Ns(outer_ns),
+                    Ns(file_period_ns)
+                )));
+            }
+            let d = u32::try_from(outer_ns / period_ns).unwrap_or(u32::MAX);
+            (d, "scaled")
+        }
+    };
     if !(1..=DIVIDER_MAX).contains(&divider) {
         return Err(CliError::invalid(format!(
             "{src}: `timing.outer_loop_divider` = {divider}: out of range (valid: 1 to {DIVIDER_MAX})"
@@ -59,11 +86,13 @@ pub fn resolve_timing(l: &mut Loaded) -> Result<RunTiming, CliError> {
     }
     l.plant.integrator.tick_period_ns = period_ns;
     l.controller.integrator.tick_period_ns = period_ns;
-    let ticks = rt_core::contract::scenario::tick_of(s.duration_s, period_ns).max(1);
+    let ticks = rt_core::contract::scenario::tick_of(l.scenario.duration_s, period_ns).max(1);
     Ok(RunTiming {
         period_ns,
         outer_loop_divider: divider,
         ticks,
+        period_from,
+        divider_from,
     })
 }
 

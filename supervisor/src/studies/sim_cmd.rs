@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::evaluate::{controlled_deg, evaluate, SetpointReport};
 use super::injected::{fault_reports, FaultInputs};
-use super::scenarios::{load, Loaded};
+use super::scenarios::{load_at, Loaded};
 use super::sim::{run_in_process, RunTiming, SimOptions, SimRun};
 use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
 use crate::outputs::fixed;
@@ -35,6 +35,8 @@ pub struct SimArgs {
     /// Print the report as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rate: super::rate::RateArg,
 }
 
 /// The report of a run (every mode writes these keys).
@@ -75,7 +77,7 @@ pub const REVISION: &str = env!("EHA_REVISION");
 
 /// `eha sim`.
 pub fn run(args: &SimArgs) -> CliResult {
-    let mut l = load(args.scenario.as_deref())?;
+    let mut l = load_at(args.scenario.as_deref(), args.rate.period_ns()?)?;
     let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
     let opts = SimOptions {
         decimate: args.decimate,

@@ -78,6 +78,8 @@ pub struct RunArgs {
     /// Print the account as one JSON object (no progress bar; errors as one JSON object on stderr).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub rate: crate::studies::rate::RateArg,
 }
 
 /// `--fail-on`, shared by `run` and `merge`.
@@ -197,7 +199,13 @@ fn run_campaign(a: &RunArgs) -> CliResult {
             )));
         }
     }
-    let c = spec::load(&a.campaign, a.mode.as_deref())?;
+    let rate_ns = a.rate.period_ns()?;
+    let mut c = spec::load(&a.campaign, a.mode.as_deref())?;
+    if let Some(ns) = rate_ns {
+        for e in &mut c.entries {
+            crate::studies::rate::apply(&mut e.loaded, ns)?;
+        }
+    }
     let mine: Vec<&spec::Entry> = c
         .entries
         .iter()
