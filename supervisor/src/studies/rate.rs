@@ -30,18 +30,20 @@ impl RateArg {
 /// `20kHz` or `50us` -> the period in ns, 10 us to 10 ms; the error names the flag, the value and the range.
 pub fn parse_run_rate(text: &str) -> Result<u64, CliError> {
     let range = format!(
-        "valid {} to {}, e.g. 10kHz, 20kHz, 50kHz or 100us, 50us, 20us",
+        "{} to {} (100kHz to 100Hz), e.g. 10kHz, 20kHz, 50kHz or 100us, 50us, 20us",
         Ns(PERIOD_MIN_NS),
         Ns(PERIOD_MAX_NS)
     );
     let ns = if text.trim().to_ascii_lowercase().ends_with("hz") {
-        crate::tools::bench::parse_rate(text)?
+        crate::tools::bench::parse_rate(text)
+            .map_err(|e| CliError::invalid(format!("{e}; a run's valid periods: {range}")))?
     } else {
-        period_ns(text).map_err(|e| CliError::invalid(format!("--rate {text}: {e} ({range})")))?
+        period_ns(text)
+            .map_err(|e| CliError::invalid(format!("--rate {text}: {e} (valid {range})")))?
     };
     if !(PERIOD_MIN_NS..=PERIOD_MAX_NS).contains(&ns) {
         return Err(CliError::invalid(format!(
-            "--rate {text}: out of range for a run ({range})"
+            "--rate {text}: out of range for a run (valid {range})"
         )));
     }
     Ok(ns)
