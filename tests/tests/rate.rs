@@ -47,7 +47,7 @@ fn a_bad_rate_is_one_line_naming_the_flag_and_the_range() {
     for cmd in [
         &["sim", "paper-case"][..],
         &["run", "paper-case", "--mode", "lockstep"],
-        &["soak", "--duration", "2s"],
+        &["soak", "--duration", "2s", "--interval", "1s"],
         &["campaign", "run", "kill", "--dry-run"],
     ] {
         for bad in ["200kHz", "fast", "33kHz"] {

@@ -126,6 +126,8 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
     report.timing = serde_json::json!({
         "period_ns": timing.period_ns,
         "outer_loop_divider": timing.outer_loop_divider,
+        "period_from": timing.period_from,
+        "divider_from": timing.divider_from,
         "controller_release": "sample",
         "run_id": run_id,
         // Requested vs in effect (read back while both processes ran); each process holds its own too.
