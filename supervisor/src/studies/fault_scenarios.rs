@@ -1,8 +1,9 @@
 //! One built-in scenario per fault kind of the catalogue (`fault-<kind>`, e.g. `fault-controller-kill`),
 //! each with its declared expectation: detected by which layer within how many ticks (of 100 us: a run at
-//! another `--rate` checks the same time), or tolerated within which tracking error. They share one base: the paper's flight condition (5000 m, 500 km/h), the surface
-//! trimmed at 8 deg, a step to 10 deg at 0.1 s, the fault at 0.4 s (in the hold), 1 s in all. `eha sim` and
-//! `eha run` check the expectation; a test runs every one in process.
+//! another `--rate` checks the same time), or tolerated within which tracking error. They share one base:
+//! the paper's flight condition (5000 m, 500 km/h), the surface trimmed at 8 deg, a step to 10 deg at
+//! 0.1 s, the fault at 0.4 s (in the hold), 1 s in all. `eha sim` and `eha run` check the expectation; a
+//! test runs every one in process.
 
 /// What a fault scenario must show.
 #[derive(Debug, Clone, Copy, PartialEq)]
