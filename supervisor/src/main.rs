@@ -1,11 +1,6 @@
 //! `eha`: the EHA emulator's command-line tool and supervisor.
 
-mod error;
-mod machine;
-mod outputs;
-mod running;
-mod studies;
-mod tools;
+use supervisor::{error, running, studies, tools};
 
 use clap::{CommandFactory, Parser, Subcommand};
 

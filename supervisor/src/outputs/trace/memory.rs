@@ -109,6 +109,11 @@ impl TraceData {
         self.columns.first().map_or(0, Vec::len)
     }
 
+    /// Whether no row is stored.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Full-rate rows between two stored rows (the memory decimation, doubled at each thinning): how the
     /// tests map a stored row back to its tick.
     #[cfg(test)]

@@ -139,6 +139,11 @@ impl TraceSchema {
         self.columns.len()
     }
 
+    /// Whether the schema has no column (never, for a built schema: `new` refuses an empty list).
+    pub fn is_empty(&self) -> bool {
+        self.columns.is_empty()
+    }
+
     pub fn columns(&self) -> &[Column] {
         &self.columns
     }
