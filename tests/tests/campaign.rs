@@ -1,6 +1,7 @@
 //! `eha campaign`: the built-in catalogue campaign with `--jobs 2` writes its results and summary (one
 //! verdict per entry: outcome and expectation; latencies in ticks and ms; the coverage); the same seed
-//! gives the same rows; shards merge into the unsharded result; `--fail-on missed|unexpected` exits 1 exactly
+//! gives the same rows (results.csv and results.json, at --jobs 1 and 2) and each run reports its throughput;
+//! shards merge into the unsharded result; `--fail-on missed|unexpected` exits 1 exactly
 //! when an entry is missed / not as expected; the kill campaign (its logical twin, in process) records every
 //! trip with its latency; bad campaign files (an undetectable overrun storm included) and flags exit 2 with
 //! one line.
@@ -37,6 +38,16 @@ fn rows_without_wall(dir: &Path) -> Vec<String> {
         .chain(lines)
         .map(|l| l.rsplit_once(',').unwrap().0.to_string())
         .collect()
+}
+
+/// The rows of results.json without their wall-clock field.
+fn json_rows_without_wall(dir: &Path) -> Vec<serde_json::Value> {
+    let mut v = json(dir.join("results.json"));
+    let rows = v["rows"].as_array_mut().unwrap();
+    for r in rows.iter_mut() {
+        assert!(r.as_object_mut().unwrap().remove("wall_s").is_some(), "{r}");
+    }
+    rows.clone()
 }
 
 fn json(path: PathBuf) -> serde_json::Value {
@@ -174,6 +185,26 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         out.stdout
     );
     assert_eq!(rows_without_wall(&a), rows_without_wall(&b));
+    assert_eq!(
+        json_rows_without_wall(&a),
+        json_rows_without_wall(&b),
+        "results.json: the same rows at --jobs 2 and --jobs 1"
+    );
+    // The throughput of each run: its jobs, where its entries recorded, entries per second, peak memory.
+    for (dir, jobs) in [(&a, 2), (&b, 1)] {
+        let t = &json(dir.join("results.json"))["throughput"];
+        assert_eq!(t["jobs"], jobs, "{t}");
+        assert_eq!(t["entries"], 38, "{t}");
+        assert!(["threaded", "inline"].contains(&t["recorder"].as_str().unwrap()));
+        assert!(t["entries_per_s"].as_f64().unwrap() > 0.0, "{t}");
+        assert!(t["peak_rss_bytes"].as_u64().unwrap() > 0, "{t}");
+        assert!(t["peak_rss_per_job_bytes"].is_u64(), "{t}");
+        let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+        assert!(
+            summary.contains("| throughput | ") && summary.contains("| peak memory | "),
+            "{summary}"
+        );
+    }
 
     // Shards 1/2 and 2/2, merged == unsharded.
     let s1 = tmp.path().join("s1");
@@ -209,9 +240,19 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         (v["campaign"]["campaign_sha256"].clone(), rows)
     };
     assert_eq!(strip(json(m.join("results.json"))), strip(results));
+    assert!(
+        json(m.join("results.json"))["throughput"].is_null(),
+        "a merge has no throughput of its own"
+    );
+    // The same summary, but for the unsharded run's throughput (a merge ran no entry).
+    let timed = |l: &&str| l.starts_with("| throughput | ") || l.starts_with("| peak memory | ");
+    let untimed: Vec<&str> = summary.lines().filter(|l| !timed(l)).collect();
     assert_eq!(
-        std::fs::read_to_string(m.join("summary.md")).unwrap(),
-        summary,
+        std::fs::read_to_string(m.join("summary.md"))
+            .unwrap()
+            .lines()
+            .collect::<Vec<_>>(),
+        untimed,
         "the same summary"
     );
     // `--fail-on` on the merge too: a comma list, exit 1 when either condition is hit.

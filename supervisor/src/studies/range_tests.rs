@@ -86,6 +86,7 @@ fn stiff_parameter_range_ends_stay_finite_at_the_default_step() {
         records: false,
         out_dir: None,
         progress: false,
+        threaded_recorder: true,
     };
     let nominal = EhaParams::nominal();
     assert_eq!(nominal.integrator.substep_s(), step_limited::SUBSTEP_S);

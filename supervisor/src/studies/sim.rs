@@ -198,6 +198,9 @@ pub struct SimOptions {
     pub records: bool,
     pub out_dir: Option<PathBuf>,
     pub progress: bool,
+    /// Hash, format and write the trace on a recorder thread of its own (`eha sim`), or on the simulating
+    /// thread (a campaign whose workers already keep every CPU busy). The trace is the same either way.
+    pub threaded_recorder: bool,
 }
 
 /// What an in-process run produced.
@@ -272,6 +275,7 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         memory_decimate,
         expected_rows: timing.ticks,
         tick_period_ns: Some(timing.period_ns),
+        threaded: opts.threaded_recorder,
         ..TraceOptions::default()
     };
     let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;

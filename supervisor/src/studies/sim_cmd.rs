@@ -82,6 +82,7 @@ pub fn run(args: &SimArgs) -> CliResult {
         records: args.records,
         out_dir: Some(dir.clone()),
         progress: !args.json,
+        threaded_recorder: true,
     };
     let run = run_in_process(&mut l, &opts)?;
     let report = build_report(&l, &run, "in-process")?;

@@ -20,6 +20,7 @@ fn opts(decimate: u32) -> SimOptions {
         records: false,
         out_dir: None,
         progress: false,
+        threaded_recorder: true,
     }
 }
 

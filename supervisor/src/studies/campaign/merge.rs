@@ -96,5 +96,5 @@ pub fn run(a: &MergeArgs) -> CliResult {
     };
     super::results::write_shard(&dir.join("shard.json"), &info)?;
     let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
-    super::finish(&dir, &info, &rows, wall, &fail_on, a.json)
+    super::finish(&dir, &info, &rows, wall, None, &fail_on, a.json)
 }

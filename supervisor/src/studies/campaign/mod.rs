@@ -10,12 +10,14 @@
 //! - [`results`]: results.csv / results.json / shard.json.
 //! - [`summary`]: summary.md and the plots.
 //! - [`merge`]: shards back into the unsharded result.
+//! - [`throughput`]: entries per second and peak memory of a run.
 
 pub mod merge;
 pub mod results;
 pub mod run;
 pub mod spec;
 pub mod summary;
+pub mod throughput;
 
 use std::path::PathBuf;
 
@@ -248,7 +250,6 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         revision: REVISION.to_string(),
     };
     results::write_shard(&dir.join("shard.json"), &info)?;
-    let t0 = std::time::Instant::now();
     let plan = run::RunPlan {
         mode: c.mode,
         jobs,
@@ -257,25 +258,38 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         keep_runs: a.keep_runs,
         progress: !a.json,
     };
-    let rows = run::run_entries(&mine, &plan)?;
+    let workers = run::Workers::of(&plan, mine.len(), run::cpus());
+    let rss_before = throughput::current_rss_bytes();
+    let t0 = std::time::Instant::now();
+    let rows = run::run_entries(&mine, &plan, workers)?;
     let wall = t0.elapsed().as_secs_f64();
-    finish(&dir, &info, &rows, wall, &fail_on, a.json)
+    let tp = throughput::Throughput::measured(
+        workers.jobs,
+        workers.recorder_name(c.mode),
+        rows.len(),
+        wall,
+        rss_before,
+        c.mode != spec::Mode::InProcess,
+    );
+    finish(&dir, &info, &rows, wall, Some(&tp), &fail_on, a.json)
 }
 
 /// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry
 /// could not run (`error` rows) or a `--fail-on` condition is hit (each named, with its entries), else 0
-/// (without `--fail-on`, outcomes are the campaign's data, not its exit code).
+/// (without `--fail-on`, outcomes are the campaign's data, not its exit code). `throughput`: the run's
+/// speed and memory (none for a merge).
 pub fn finish(
     dir: &std::path::Path,
     info: &results::ShardInfo,
     rows: &[run::Row],
     wall_s: f64,
+    throughput: Option<&throughput::Throughput>,
     fail_on: &[FailOn],
     json: bool,
 ) -> CliResult {
     results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
-    results::write_json(&dir.join("results.json"), info, rows)?;
-    summary::write_summary(dir, info, rows)?;
+    results::write_json(&dir.join("results.json"), info, rows, throughput)?;
+    summary::write_summary(dir, info, rows, throughput)?;
     let t = summary::totals(rows);
     let hits = fail_on_hits(rows, fail_on);
     let code = if t[6] > 0 || !hits.is_empty() {
@@ -296,6 +310,7 @@ pub fn finish(
             "mode": info.mode,
             "entries": rows.len(),
             "wall_s": wall_s,
+            "throughput": throughput,
             "outcomes": outcomes,
             "expectation": { "met": e[0], "not_met": e[1], "unknown": e[2] },
             "coverage": {
@@ -337,6 +352,9 @@ pub fn finish(
         },
         summary::coverage_text(detected, detectable)
     );
+    if let Some(tp) = throughput {
+        println!("  {}", summary::throughput_text(tp));
+    }
     println!(
         "  files: {} (summary.md, results.csv, results.json)",
         dir.display()

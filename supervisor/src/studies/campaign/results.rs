@@ -1,12 +1,13 @@
 //! The result files of a campaign directory: `results.csv` (the source of truth: numbers in shortest
 //! round-trip form, so a merge reads back exactly what a shard wrote), `results.json` (the same rows with
-//! the campaign's metadata) and `shard.json` (which campaign, which shard, which entries).
+//! the campaign's metadata and the run's throughput) and `shard.json` (which campaign, which shard, which entries).
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use super::run::Row;
+use super::throughput::Throughput;
 use crate::error::CliError;
 
 /// What a campaign directory holds: the campaign, the shard and the entries it covers.
@@ -195,10 +196,16 @@ pub fn read_csv(path: &Path, param_paths: &[String]) -> Result<Vec<Row>, CliErro
     Ok(rows)
 }
 
-/// Writes `results.json`: the metadata and the rows.
-pub fn write_json(path: &Path, info: &ShardInfo, rows: &[Row]) -> Result<(), CliError> {
+/// Writes `results.json`: the metadata, the throughput (null for a merge) and the rows.
+pub fn write_json(
+    path: &Path,
+    info: &ShardInfo,
+    rows: &[Row],
+    throughput: Option<&Throughput>,
+) -> Result<(), CliError> {
     let v = serde_json::json!({
         "campaign": info,
+        "throughput": throughput,
         "rows": rows,
     });
     let text = serde_json::to_string_pretty(&v).map_err(|e| CliError::infra(e.to_string()))?;

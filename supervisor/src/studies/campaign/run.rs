@@ -98,14 +98,56 @@ pub struct RunPlan<'a> {
     pub progress: bool,
 }
 
-/// Runs `entries` and returns their rows sorted by id. An entry that cannot run gives an `error` row
-/// (nothing is lost); only a failure of this process's own I/O ends the campaign.
-pub fn run_entries(entries: &[&Entry], plan: &RunPlan<'_>) -> Result<Vec<Row>, CliError> {
-    let jobs = if plan.mode == Mode::Realtime {
-        1
-    } else {
-        plan.jobs.max(1).min(entries.len().max(1))
-    };
+/// How `entries` run under `plan`: the workers, and where an in-process entry records its trace.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Workers {
+    /// Worker threads: `--jobs`, at most one per entry; 1 for real-time entries.
+    pub jobs: usize,
+    /// In-process entries record on a thread of their own while the workers leave CPUs free (one job on
+    /// two CPUs: the recorder takes the second); once the workers take every CPU, a recorder thread per
+    /// entry would only compete with them, and each entry records on its worker's thread.
+    pub threaded_recorder: bool,
+}
+
+impl Workers {
+    /// The workers for `n` entries on a machine of `cpus` CPUs.
+    pub fn of(plan: &RunPlan<'_>, n: usize, cpus: usize) -> Workers {
+        let jobs = if plan.mode == Mode::Realtime {
+            1
+        } else {
+            plan.jobs.max(1).min(n.max(1))
+        };
+        Workers {
+            jobs,
+            threaded_recorder: jobs < cpus,
+        }
+    }
+
+    /// The recorder, as [`super::throughput::Throughput`] names it.
+    pub fn recorder_name(&self, mode: Mode) -> &'static str {
+        match mode {
+            Mode::InProcess if self.threaded_recorder => "threaded",
+            Mode::InProcess => "inline",
+            Mode::Lockstep | Mode::Realtime => "child",
+        }
+    }
+}
+
+/// The CPUs this process may run on.
+pub fn cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Runs `entries` on `workers` and returns their rows sorted by id. Each worker takes the next entry from
+/// a shared counter (one atomic add per entry) and runs it alone; the workers share nothing else until an
+/// entry's row is done. An entry that cannot run gives an `error` row (nothing is lost); only a failure of
+/// this process's own I/O ends the campaign.
+pub fn run_entries(
+    entries: &[&Entry],
+    plan: &RunPlan<'_>,
+    workers: Workers,
+) -> Result<Vec<Row>, CliError> {
+    let jobs = workers.jobs;
     let bar = progress(plan.progress, entries.len() as u64);
     let next = AtomicUsize::new(0);
     let rows: Mutex<Vec<Row>> = Mutex::new(Vec::with_capacity(entries.len()));
@@ -118,7 +160,7 @@ pub fn run_entries(entries: &[&Entry], plan: &RunPlan<'_>) -> Result<Vec<Row>, C
                 if fatal.lock().map(|f| f.is_some()).unwrap_or(true) {
                     break;
                 }
-                match run_entry(e, plan) {
+                match run_entry(e, plan, workers.threaded_recorder) {
                     Ok(row) => {
                         if let Ok(mut r) = rows.lock() {
                             r.push(row);
@@ -169,17 +211,21 @@ pub fn entry_dir_name(id: usize) -> String {
     format!("entries/{id:06}")
 }
 
-fn run_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
+fn run_entry(e: &Entry, plan: &RunPlan<'_>, threaded_recorder: bool) -> Result<Row, CliError> {
     let t0 = Instant::now();
     let mut row = match plan.mode {
-        Mode::InProcess => run_in_process_entry(e, plan)?,
+        Mode::InProcess => run_in_process_entry(e, plan, threaded_recorder)?,
         Mode::Lockstep | Mode::Realtime => run_child_entry(e, plan)?,
     };
     row.wall_s = t0.elapsed().as_secs_f64();
     Ok(row)
 }
 
-fn run_in_process_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
+fn run_in_process_entry(
+    e: &Entry,
+    plan: &RunPlan<'_>,
+    threaded_recorder: bool,
+) -> Result<Row, CliError> {
     let mut l = e.loaded.clone();
     let dir = if plan.keep_runs {
         let d = plan.out_dir.join(entry_dir_name(e.id));
@@ -194,6 +240,7 @@ fn run_in_process_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> 
         records: false,
         out_dir: dir.clone(),
         progress: false,
+        threaded_recorder,
     };
     let outcome = run_in_process(&mut l, &opts).and_then(|run| {
         let report = build_report(&l, &run, "in-process")?;

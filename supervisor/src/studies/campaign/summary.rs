@@ -13,6 +13,7 @@ use plotters::prelude::*;
 
 use super::results::ShardInfo;
 use super::run::{Row, OUTCOMES};
+use super::throughput::{mib, Throughput};
 use crate::error::CliError;
 
 const FONT: &str = "sans-serif";
@@ -127,13 +128,18 @@ fn num(v: Option<f64>, prec: usize) -> String {
 }
 
 /// Writes `summary.md` and the plots into `dir`; returns the files written (relative).
-pub fn write_summary(dir: &Path, info: &ShardInfo, rows: &[Row]) -> Result<Vec<String>, CliError> {
+pub fn write_summary(
+    dir: &Path,
+    info: &ShardInfo,
+    rows: &[Row],
+    throughput: Option<&Throughput>,
+) -> Result<Vec<String>, CliError> {
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)
         .map_err(|e| CliError::infra(format!("{}: {e}", plots.display())))?;
     plot_outcomes(&plots.join("outcomes.svg"), &info.campaign, rows)?;
     plot_latency(&plots.join("latency.svg"), &info.campaign, rows)?;
-    let md = markdown(info, rows);
+    let md = markdown(info, rows, throughput);
     let p = dir.join("summary.md");
     std::fs::write(&p, md).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))?;
     Ok(vec![
@@ -152,7 +158,22 @@ pub fn totals(rows: &[Row]) -> [usize; 7] {
     t
 }
 
-fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
+/// One line of a run's throughput: entries per second, the workers, the peak memory.
+pub fn throughput_text(t: &Throughput) -> String {
+    format!(
+        "throughput: {:.2} entries/s ({} entries in {:.2} s on {} jobs, recorder {}); peak RSS {:.1} MiB, \
+         {:.1} MiB per job",
+        t.entries_per_s,
+        t.entries,
+        t.wall_s,
+        t.jobs,
+        t.recorder,
+        mib(t.peak_rss_bytes),
+        mib(t.peak_rss_per_job_bytes)
+    )
+}
+
+fn markdown(info: &ShardInfo, rows: &[Row], throughput: Option<&Throughput>) -> String {
     let mut m = String::new();
     let _ = writeln!(m, "# Campaign `{}`\n", info.campaign);
     if !info.description.is_empty() {
@@ -180,6 +201,20 @@ fn markdown(info: &ShardInfo, rows: &[Row]) -> String {
         "| tolerated bound | {} deg after the fault |",
         info.tolerated_error_max_deg
     );
+    if let Some(t) = throughput {
+        let _ = writeln!(
+            m,
+            "| throughput | {:.2} entries/s ({} entries in {:.2} s wall on {} jobs; trace recorder {}) |",
+            t.entries_per_s, t.entries, t.wall_s, t.jobs, t.recorder
+        );
+        let _ = writeln!(
+            m,
+            "| peak memory | {:.1} MiB resident ({:.1} MiB before the entries); {:.1} MiB per job |",
+            mib(t.peak_rss_bytes),
+            mib(t.rss_before_bytes),
+            mib(t.peak_rss_per_job_bytes)
+        );
+    }
     let _ = writeln!(m, "| revision | {} |\n", info.revision);
     let t = totals(rows);
     let (detected, detectable) = coverage(rows);
@@ -735,7 +770,7 @@ mod tests {
         );
         assert!(coverage_text(0, 0).starts_with("no detectable"));
         assert_eq!(expectation_totals(&rows), [3, 2, 1]);
-        let md = markdown(&info(rows.len()), &rows);
+        let md = markdown(&info(rows.len()), &rows, None);
         assert!(
             md.contains("**Coverage: 2 of 3 detectable fault entries detected (66.7 %).**"),
             "{md}"
