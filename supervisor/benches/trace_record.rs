@@ -1,44 +1,32 @@
-//! Cost of recording one tick of the run's trace (68 columns: hash, `trace.csv` at 1/10, `records.bin`,
-//! the in-memory copy) on the calling thread, against the budget of docs/DESIGN.md section 8 (500 ns).
-//! `cargo bench -p supervisor --bench trace_record`.
+//! Cost of recording and hashing one tick of the run's trace (68 columns) on the calling thread, against
+//! the budget of docs/DESIGN.md section 8 (500 ns). `cargo bench -p supervisor --bench trace_record`.
 //!
-//! - `record/inline`: everything on the calling thread, without `records.bin`;
+//! One iteration is one row: `TraceWriter::push`, with the writer's `create` and `finish` amortised over
+//! the rows (each is timed and added in).
+//!
+//! - `record/hash`: hash and in-memory copy on the calling thread, no files (a campaign entry whose
+//!   worker records inline);
+//! - `record/inline`: the same with `trace.csv` at 1/10;
 //! - `record/inline_records`: the same with `records.bin`;
-//! - `record/threaded_records`: the default mode, where the calling thread copies the row into a block and
-//!   a recorder thread does the rest.
+//! - `record/threaded_records`: the default mode of `eha sim --records`, where the calling thread copies
+//!   the row into a block and a recorder thread does the rest.
 //!
 //! Each push is timed on its own, between rounds of about 1.5 us of stand-in simulation work (the plant's
 //! and controller's budgets), so that the threaded recorder is measured as a simulation sees it: it keeps
 //! up, and the calling thread pays the copy. The files go to `/dev/null` (the formatting and the writes are
 //! paid, the disk is not filled); the in-memory copy is bounded to 4096 rows.
-//!
-//! `eha` is a binary crate, so the bench compiles the trace's sources (and the hash, records and error
-//! types they use) on their own; it uses a part of them.
 
 use std::hint::black_box;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-#[allow(dead_code, unused_imports)]
-#[path = "../src/error.rs"]
-mod error;
-#[allow(dead_code, unused_imports)]
-#[path = "../src/outputs/hash.rs"]
-mod hash;
-#[allow(dead_code, unused_imports)]
-#[path = "../src/outputs/records.rs"]
-mod records;
-#[allow(dead_code, unused_imports)]
-#[path = "../src/outputs/trace/mod.rs"]
-mod trace;
-/// Where the sources find each other (`crate::outputs::...`).
-mod outputs {
-    pub(crate) use super::{hash, records, trace};
-}
+use supervisor::outputs::trace::{
+    tick_time_s, trace_schema, TraceFiles, TraceOptions, TraceWriter,
+};
 
-use trace::{tick_time_s, trace_schema, TraceFiles, TraceOptions, TraceWriter};
+mod common;
 
 const PERIOD_NS: u64 = 100_000;
 
@@ -71,15 +59,17 @@ fn bench(c: &mut Criterion) {
     let schema = trace_schema().expect("the run's trace schema");
     let work_n = calibrate();
     let mut g = c.benchmark_group("record");
-    for (name, threaded, records) in [
-        ("inline", false, false),
-        ("inline_records", false, true),
-        ("threaded_records", true, true),
+    for (name, threaded, csv, records) in [
+        ("hash", false, false, false),
+        ("inline", false, true, false),
+        ("inline_records", false, true, true),
+        ("threaded_records", true, true, true),
     ] {
         g.bench_function(name, |b| {
             b.iter_custom(|iters| {
+                let t = Instant::now();
                 let files = TraceFiles {
-                    csv: Some(PathBuf::from("/dev/null")),
+                    csv: csv.then(|| PathBuf::from("/dev/null")),
                     columns: None,
                     records: records.then(|| PathBuf::from("/dev/null")),
                 };
@@ -90,22 +80,27 @@ fn bench(c: &mut Criterion) {
                     ..TraceOptions::default()
                 };
                 let mut w = TraceWriter::create(schema.clone(), &files, &opts).expect("writer");
+                let mut in_writer = t.elapsed();
                 let mut row = vec![0.0_f64; schema.len()];
-                let mut in_push = Duration::ZERO;
                 for k in 0..iters {
                     fill(&mut row, k);
                     black_box(work(work_n));
                     let t = Instant::now();
                     w.push(black_box(&row)).expect("push");
-                    in_push += t.elapsed();
+                    in_writer += t.elapsed();
                 }
-                w.finish().expect("finish");
-                in_push
+                let t = Instant::now();
+                black_box(w.finish().expect("finish"));
+                in_writer + t.elapsed()
             })
         });
     }
     g.finish();
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    config = common::criterion();
+    targets = bench
+}
 criterion_main!(benches);
