@@ -497,6 +497,46 @@ mod tests {
     }
 
     #[test]
+    fn workers_record_inline_once_they_take_every_cpu() {
+        let plan = |mode, jobs| RunPlan {
+            mode,
+            jobs,
+            tolerated_error_max_deg: 0.5,
+            out_dir: Path::new("/nonexistent"),
+            keep_runs: false,
+            progress: false,
+        };
+        let w = |mode, jobs, n, cpus| Workers::of(&plan(mode, jobs), n, cpus);
+        let threaded = |jobs| Workers {
+            jobs,
+            threaded_recorder: true,
+        };
+        let inline = |jobs| Workers {
+            jobs,
+            threaded_recorder: false,
+        };
+        assert_eq!(w(Mode::InProcess, 1, 38, 2), threaded(1));
+        assert_eq!(w(Mode::InProcess, 2, 38, 2), inline(2));
+        assert_eq!(w(Mode::InProcess, 4, 38, 2), inline(4));
+        assert_eq!(w(Mode::InProcess, 2, 38, 4), threaded(2));
+        // At most one worker per entry: one entry on two CPUs records threaded.
+        assert_eq!(w(Mode::InProcess, 8, 1, 2), threaded(1));
+        assert_eq!(w(Mode::Realtime, 8, 38, 2).jobs, 1);
+        assert_eq!(
+            w(Mode::InProcess, 2, 38, 2).recorder_name(Mode::InProcess),
+            "inline"
+        );
+        assert_eq!(
+            w(Mode::InProcess, 1, 38, 2).recorder_name(Mode::InProcess),
+            "threaded"
+        );
+        assert_eq!(
+            w(Mode::Lockstep, 2, 38, 2).recorder_name(Mode::Lockstep),
+            "child"
+        );
+    }
+
+    #[test]
     fn expectation_is_whether_the_outcome_is_expected() {
         let handled = exp(&spec::DEFAULT_FAULT_EXPECT);
         assert_eq!(expectation("detected", &handled), "met");
