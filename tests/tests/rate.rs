@@ -39,7 +39,7 @@ fn lockstep_at_20_khz_has_the_in_process_hash() {
         assert_eq!(r["ticks"], 60_000);
     }
     assert_eq!(sim["timing"]["period_from"], "cli");
-    assert_eq!(sim["trace_sha256"], ls["trace_sha256"]);
+    assert_eq!(sim["trace_blake3"], ls["trace_blake3"]);
 }
 
 #[test]

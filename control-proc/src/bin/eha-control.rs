@@ -48,9 +48,6 @@ const STATUS_EVERY_TICKS: u64 = 10;
 const LOOK_EVERY_TICKS: u64 = 10;
 /// Histograms resolve up to 10 s; longer values are clamped and counted.
 const HIST_HIGHEST_NS: u64 = 10_000_000_000;
-/// Lockstep: poll for the peer's sample this long before blocking on its notification (normal priority,
-/// a CPU of its own).
-const LOCKSTEP_SPIN_NS: u64 = 50_000;
 /// Real time: an injected overrun computes until this fraction of T past its budget (a period from the
 /// sample's publication, which is past the plant's next release).
 const OVERRUN_PAST_DIV: u64 = 4;
@@ -474,7 +471,7 @@ fn wait_sample(cfg: &RunConfig, ports: &mut Ports, k: u64) -> Result<SensorsV1, 
             .wait_tick_notified(
                 k,
                 &mut feed.ready,
-                LOCKSTEP_SPIN_NS,
+                rt_core::ipc::LOCKSTEP_SPIN_NS,
                 cfg.lockstep_timeout_ns,
             )
             .map_err(|e| e.to_string())?

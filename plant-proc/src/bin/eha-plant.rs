@@ -32,9 +32,6 @@ use rt_core::shm_ring::RingWriter;
 const HIST_HIGHEST_NS: u64 = 10_000_000_000;
 /// Status every 10th tick: 1 kHz at 10 kHz.
 const STATUS_EVERY_TICKS: u64 = 10;
-/// Lockstep: poll for the peer's command this long before blocking on its notification (normal priority,
-/// a CPU of its own).
-const LOCKSTEP_SPIN_NS: u64 = 50_000;
 /// Commands the lockstep plant keeps by tick (the twin of a delayed command: at most 100 ticks, plus one).
 const SENT_RING: usize = 128;
 /// Row: the tick, then the plant's trace columns.
@@ -248,7 +245,12 @@ fn wait_command(cfg: &RunConfig, ports: &mut Ports, j: u64) -> Result<CommandsV2
     loop {
         match ports
             .commands
-            .wait_tick_notified(j, ready, LOCKSTEP_SPIN_NS, cfg.lockstep_timeout_ns)
+            .wait_tick_notified(
+                j,
+                ready,
+                rt_core::ipc::LOCKSTEP_SPIN_NS,
+                cfg.lockstep_timeout_ns,
+            )
             .map_err(|e| e.to_string())?
         {
             TickWait::Found(c) => return Ok(c),

@@ -47,5 +47,5 @@ pub use node::{Role, RunNode};
 pub use publisher::Publisher;
 pub use service::{open_service, RunServices};
 pub use subscriber::Subscriber;
-pub use tick::{TickLookup, TickSubscriber, TickWait, STASH_CAPACITY};
+pub use tick::{TickLookup, TickSubscriber, TickWait, LOCKSTEP_SPIN_NS, STASH_CAPACITY};
 pub use wait::WaitPolicy;

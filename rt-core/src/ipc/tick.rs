@@ -21,6 +21,14 @@ use crate::contract::payloads::{Payload, Ticked};
 /// queue of a ticked real-time channel). When it is full the oldest of them is dropped and counted.
 pub const STASH_CAPACITY: usize = 8;
 
+/// Lockstep: how long each process polls for its peer's sample before blocking on the peer's notification
+/// (normal priority, a CPU each). Longer than a wake-up from a blocking wait here (tens of us to a few ms on
+/// this project's VMs): with a spin shorter than that (it was 50 us), one late wake-up made the peer's spin run
+/// out too, and the two could settle into blocking and waking on every tick, 3 to 20 times slower (measured
+/// in lockstep runs of the paper case; docs/DESIGN.md section 8). A wait this long happens only when the peer
+/// is descheduled; the spin then holds a CPU that nothing of the run needs meanwhile.
+pub const LOCKSTEP_SPIN_NS: u64 = 2_000_000;
+
 /// What one lookup found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickLookup<T> {

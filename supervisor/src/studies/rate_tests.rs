@@ -12,6 +12,7 @@ fn opts() -> SimOptions {
         records: false,
         out_dir: None,
         progress: false,
+        threaded_recorder: true,
     }
 }
 

@@ -133,14 +133,8 @@ impl TraceData {
         let i = self.names.iter().position(|n| n == name)?;
         let ncols = self.names.len();
         self.gathered.set(true);
-        let gathered = self.columns[i].get_or_init(|| {
-            self.rows
-                .iter()
-                .skip(i)
-                .step_by(ncols)
-                .copied()
-                .collect()
-        });
+        let gathered = self.columns[i]
+            .get_or_init(|| self.rows.iter().skip(i).step_by(ncols).copied().collect());
         Some(gathered.as_slice())
     }
 
