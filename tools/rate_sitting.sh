@@ -14,6 +14,7 @@ ROUNDS=${3:-3}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 EHA=${EHA:-$ROOT/target/release/eha}
 OUT=${OUT:-$(mktemp -d /tmp/rate-sitting.XXXXXX)}
+mkdir -p "$OUT"
 
 # A scenario of SECONDS_PER_ARM seconds holding the paper's flight condition with one step, so the run
 # measures the loops, not a transient.

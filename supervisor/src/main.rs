@@ -100,6 +100,23 @@ fn main() {
         Ok(cli) => cli,
         Err(e) => exit_on_usage_error(e, json),
     };
+    if matches!(
+        cli.command,
+        Command::Scenarios(_)
+            | Command::Params(_)
+            | Command::Aero(_)
+            | Command::Check(_)
+            | Command::Completions(_)
+            | Command::Man
+    ) {
+        // The printing commands end quietly when their reader goes (`eha scenarios | head`), as Unix tools
+        // do, instead of panicking on the write. The commands that run processes keep Rust's default (the
+        // signal ignored): a closed stdout must not kill a supervisor whose children are running.
+        // SAFETY: setting a signal's disposition to the default before any thread is started.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     let result = match &cli.command {
         Command::Doctor(a) => tools::doctor::run(a),
         Command::Bench(a) => tools::bench::run(a),

@@ -462,7 +462,7 @@ fn run_lockstep(cfg: &RunConfig, side: &mut ControlSide, ports: &mut Ports) -> R
     Ok(())
 }
 
-/// Lockstep: y_k, waited for by a short spin then on `sample-ready`, for at most the lockstep timeout.
+/// Lockstep: y_k, waited for by a spin then on `sample-ready`, for at most the lockstep timeout.
 fn wait_sample(cfg: &RunConfig, ports: &mut Ports, k: u64) -> Result<SensorsV1, String> {
     let feed = &mut ports.feed;
     loop {

@@ -7,8 +7,8 @@
 //! Real time paces it with the executor, the leader's loop (re-anchor on a host stall by default); a wake a
 //! period or more late while the controller was still computing past the release, and a tick that ends
 //! after the next release only because of the time the controller held the CPU inside it, are the
-//! controller's (`peer_misses`), not host stalls nor the plant's overruns. Lockstep waits for each command, a short spin then a
-//! block on `command-ready`, with a bounded timeout.
+//! controller's (`peer_misses`), not host stalls nor the plant's overruns. Lockstep waits for each command, a spin of up to
+//! `rt_core::ipc::LOCKSTEP_SPIN_NS` then a block on `command-ready`, with a bounded timeout.
 
 use latency::LatencyHist;
 use plant_proc::side::{command_from_payload, sensors_payload, PlantSide, PLANT_COLUMNS};
@@ -237,7 +237,7 @@ fn run_lockstep(cfg: &RunConfig, side: &mut PlantSide, ports: &mut Ports) -> Res
     Ok(())
 }
 
-/// Lockstep: u_j, waited for by a short spin then on `command-ready`, for at most the lockstep timeout.
+/// Lockstep: u_j, waited for by a spin then on `command-ready`, for at most the lockstep timeout.
 fn wait_command(cfg: &RunConfig, ports: &mut Ports, j: u64) -> Result<CommandsV2, String> {
     let Some(ready) = ports.command_ready.as_mut() else {
         return Err("lockstep without its command-ready listener".into());
