@@ -207,6 +207,7 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         for e in &mut c.entries {
             crate::studies::rate::apply(&mut e.loaded, ns)?;
         }
+        c.sha256 = spec::sha256_at_rate(&c.sha256, ns);
     }
     let mine: Vec<&spec::Entry> = c
         .entries

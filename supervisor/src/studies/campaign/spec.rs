@@ -658,6 +658,22 @@ pub fn from_text(
     })
 }
 
+/// The campaign hash of `campaign_sha256` run at `--rate` (base period `period_ns`): the rate decides every
+/// row, so shards run at different rates are different campaigns (`eha campaign merge` refuses to join them).
+/// A campaign run without `--rate` keeps its hash.
+pub fn sha256_at_rate(campaign_sha256: &str, period_ns: u64) -> String {
+    let mut hasher = Sha256::new();
+    hasher.update(
+        format!(
+            "{campaign_sha256}
+period_ns {period_ns}
+"
+        )
+        .as_bytes(),
+    );
+    crate::outputs::hash::to_hex(&hasher.finalize())
+}
+
 /// Refuses an `overrun_storm` no layer can see: the supervisor's overrun policy decides nothing during its
 /// grace period (`interlock.overrun_grace_ms`, misses there count in no window), and a storm of every m-th
 /// tick with m >= 2 never gives the plant's command watchdog two late commands in a row. A storm whose
@@ -965,6 +981,12 @@ mod tests {
         assert!((0.1..=0.2).contains(&t));
         let c = parse(&text.replace("seed = 7", "seed = 8")).unwrap();
         assert_ne!(a.sha256, c.sha256);
+        // The rate is part of the campaign: two rates, two hashes, neither the plain one.
+        let (r1, r2) = (
+            sha256_at_rate(&a.sha256, 50_000),
+            sha256_at_rate(&a.sha256, 20_000),
+        );
+        assert!(r1 != r2 && r1 != a.sha256 && r1.len() == 64);
     }
 
     #[test]
