@@ -1,16 +1,17 @@
 //! `eha campaign`: the built-in catalogue campaign with `--jobs 2` writes its results and summary (one
 //! verdict per entry: outcome and expectation; latencies in ticks and ms; the coverage); the same seed
 //! gives the same rows (results.csv and results.json, at --jobs 1 and 2) and each run reports its throughput;
-//! shards merge into the unsharded result; `--fail-on missed|unexpected` exits 1 exactly
+//! shards merge into the unsharded result (a shard given twice or missing is named); `--resume` continues a
+//! shard killed part-way into the uninterrupted shard's rows; `--fail-on missed|unexpected` exits 1 exactly
 //! when an entry is missed / not as expected; the kill campaign (its logical twin, in process) records every
 //! trip with its latency; bad campaign files (an undetectable overrun storm included) and flags exit 2 with
 //! one line.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use tests::{release_bin, run_with_timeout, Finished, TempDir};
+use tests::{release_bin, run_with_timeout, ChildGuard, Finished, TempDir};
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 
@@ -285,7 +286,11 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         TIMEOUT,
     );
     assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
-    assert!(out.stderr.contains("disjoint"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("are both shard 1/2"),
+        "the shard given twice is named: {}",
+        out.stderr
+    );
     let out = run_with_timeout(
         Command::new(release_bin("eha"))
             .args(["campaign", "merge"])
@@ -295,7 +300,121 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         TIMEOUT,
     );
     assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
-    assert!(out.stderr.contains("missing"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("missing shard 2/2"),
+        "the shard not given is named: {}",
+        out.stderr
+    );
+    assert!(!again.exists(), "a refused merge writes nothing");
+
+    resume_continues_an_interrupted_shard(tmp.path(), &s2);
+}
+
+/// `--resume`: an existing shard directory is refused without it and accepted with it; a finished shard is
+/// left as it is; a run killed part-way continues and ends with the rows of the uninterrupted run.
+fn resume_continues_an_interrupted_shard(tmp: &Path, finished: &Path) {
+    let before = std::fs::read(finished.join("results.csv")).unwrap();
+    let out = eha(&["run", "catalogue", "--shard", "2/2"], finished);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "without --resume: {}",
+        out.stderr
+    );
+    let out = eha(
+        &["run", "catalogue", "--shard", "2/2", "--resume"],
+        finished,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+    assert!(out.stdout.contains("nothing to run"), "{}", out.stdout);
+    assert_eq!(
+        std::fs::read(finished.join("results.csv")).unwrap(),
+        before,
+        "nothing rewritten"
+    );
+    // Another shard's directory is refused, naming both shards.
+    let out = eha(
+        &["run", "catalogue", "--shard", "1/2", "--resume"],
+        finished,
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("holds shard 2/2") && out.stderr.contains("not shard 1/2"),
+        "{}",
+        out.stderr
+    );
+
+    // Shard 2/2 again, killed once its journal holds a few rows, then resumed.
+    let d = tmp.join("resumed");
+    let mut g = ChildGuard::spawn(
+        Command::new(release_bin("eha"))
+            .args([
+                "campaign",
+                "run",
+                "catalogue",
+                "--shard",
+                "2/2",
+                "--jobs",
+                "1",
+                "--out",
+            ])
+            .arg(&d)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null()),
+    )
+    .unwrap();
+    let journal = d.join("rows.partial.csv");
+    let t0 = std::time::Instant::now();
+    let mut killed = false;
+    while t0.elapsed() < TIMEOUT {
+        let lines = std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count());
+        if lines >= 4 {
+            g.kill();
+            killed = true;
+            break;
+        }
+        if g.wait_timeout(Duration::from_millis(5)).unwrap().is_some() {
+            break;
+        }
+    }
+    if killed {
+        let partial = std::fs::read_to_string(&journal).unwrap();
+        assert!(!d.join("results.csv").exists(), "killed before its results");
+        let out = eha(
+            &[
+                "run",
+                "catalogue",
+                "--shard",
+                "2/2",
+                "--jobs",
+                "1",
+                "--resume",
+            ],
+            &d,
+        );
+        assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
+        assert!(out.stdout.contains("resuming: "), "{}", out.stdout);
+        let kept = partial.lines().count() - 1;
+        assert!(
+            out.stdout
+                .contains(&format!("resuming: {kept} of 19 entries had finished")),
+            "{kept} rows journaled: {}",
+            out.stdout
+        );
+    } else {
+        // The run ended before it could be killed (a fast hour): nothing to interrupt.
+        println!("the shard ended before the kill; resume checked on a finished shard only");
+    }
+    assert!(
+        !journal.exists(),
+        "the journal is removed once results.csv is written"
+    );
+    assert_eq!(
+        rows_without_wall(&d),
+        rows_without_wall(finished),
+        "a resumed shard's rows are the uninterrupted shard's"
+    );
 }
 
 #[test]

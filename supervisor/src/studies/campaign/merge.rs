@@ -33,6 +33,17 @@ pub fn run(a: &MergeArgs) -> CliResult {
         infos.push(read_shard(d)?);
     }
     let first = infos[0].clone();
+    for (k, (d, info)) in a.dirs.iter().zip(&infos).enumerate() {
+        let Some([i, n]) = info.shard else { continue };
+        if let Some(j) = infos[..k].iter().position(|o| o.shard == info.shard) {
+            return Err(CliError::invalid(format!(
+                "{} and {} are both shard {i}/{n}: give each shard once (a shard run again belongs in its \
+                 own directory: `eha campaign run --resume --out DIR`)",
+                a.dirs[j].display(),
+                d.display()
+            )));
+        }
+    }
     let mut seen: BTreeSet<usize> = BTreeSet::new();
     let mut rows = Vec::new();
     for (d, info) in a.dirs.iter().zip(&infos) {
@@ -70,6 +81,13 @@ pub fn run(a: &MergeArgs) -> CliResult {
         .filter(|i| !seen.contains(i))
         .collect();
     if !missing.is_empty() {
+        if let Some(text) = missing_shards(&infos) {
+            return Err(CliError::invalid(format!(
+                "the directories given cover {} of {} entries: missing {text} (give every shard)",
+                seen.len(),
+                first.entries_total
+            )));
+        }
         let shown: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
         return Err(CliError::invalid(format!(
             "the directories given cover {} of {} entries: missing {}{} (give every shard)",
@@ -97,4 +115,68 @@ pub fn run(a: &MergeArgs) -> CliResult {
     super::results::write_shard(&dir.join("shard.json"), &info)?;
     let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
     super::finish(&dir, &info, &rows, wall, None, &fail_on, a.json)
+}
+
+/// When every directory is a shard `I/N` of one `N`: the shards not given, e.g. `shard 3/4` or `shards 2/4,
+/// 4/4`.
+fn missing_shards(infos: &[ShardInfo]) -> Option<String> {
+    let n = infos.first()?.shard?[1];
+    let mut given = BTreeSet::new();
+    for info in infos {
+        match info.shard {
+            Some([i, m]) if m == n => given.insert(i),
+            _ => return None,
+        };
+    }
+    let absent: Vec<String> = (1..=n)
+        .filter(|i| !given.contains(i))
+        .map(|i| format!("{i}/{n}"))
+        .collect();
+    match absent.len() {
+        0 => None,
+        1 => Some(format!("shard {}", absent[0])),
+        k if k <= 10 => Some(format!("shards {}", absent.join(", "))),
+        k => Some(format!("{k} shards ({}, ...)", absent[..10].join(", "))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shard(i: usize, n: usize) -> ShardInfo {
+        ShardInfo {
+            campaign: "c".into(),
+            description: String::new(),
+            campaign_sha256: "abc".into(),
+            mode: "in-process".into(),
+            seed: 1,
+            tolerated_error_max_deg: 0.5,
+            entries_total: 8,
+            shard: Some([i, n]),
+            entry_ids: (0..8).filter(|id| id % n == i - 1).collect(),
+            param_paths: Vec::new(),
+            revision: "r".into(),
+        }
+    }
+
+    #[test]
+    fn the_shards_not_given_are_named() {
+        assert_eq!(
+            missing_shards(&[shard(1, 4), shard(2, 4), shard(4, 4)]).as_deref(),
+            Some("shard 3/4")
+        );
+        assert_eq!(
+            missing_shards(&[shard(3, 4)]).as_deref(),
+            Some("shards 1/4, 2/4, 4/4")
+        );
+        assert_eq!(missing_shards(&[shard(1, 2), shard(2, 2)]), None);
+        // Shards of different counts (or an unsharded directory): the entries are named instead.
+        assert_eq!(missing_shards(&[shard(1, 2), shard(1, 4)]), None);
+        let whole = ShardInfo {
+            shard: None,
+            ..shard(1, 1)
+        };
+        assert_eq!(missing_shards(&[whole]), None);
+    }
 }

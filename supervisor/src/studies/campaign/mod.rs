@@ -10,10 +10,12 @@
 //! - [`results`]: results.csv / results.json / shard.json.
 //! - [`summary`]: summary.md and the plots.
 //! - [`merge`]: shards back into the unsharded result.
+//! - [`resume`]: `--resume`, a run started again into its own directory (a requeued batch task).
 //! - [`throughput`]: entries per second and peak memory of a run.
 
 pub mod merge;
 pub mod results;
+pub mod resume;
 pub mod run;
 pub mod spec;
 pub mod summary;
@@ -62,9 +64,14 @@ pub struct RunArgs {
     /// Run only shard I of N (1-based): the entries whose id % N == I - 1. `eha campaign merge` joins them.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// Output directory (must not exist). Default: runs/<UTC time>-campaign-<name>.
+    /// Output directory (must not exist, unless --resume). Default: runs/<UTC time>-campaign-<name>.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Run into --out DIR even if it exists, when it holds this campaign and shard (a batch task requeued,
+    /// a run interrupted): the entries it finished are kept, the others run. A new or empty DIR starts
+    /// afresh; another campaign's or shard's directory is refused (exit 2).
+    #[arg(long, requires = "out")]
+    pub resume: bool,
     /// Override the file's mode: in-process (default), lockstep or realtime.
     #[arg(long, value_name = "MODE")]
     pub mode: Option<String>,
@@ -238,13 +245,6 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         );
         return Ok(EXIT_OK);
     }
-    let dir = create_run_dir(a.out.as_deref(), &format!("campaign-{}", c.name))?;
-    let write = |name: &str, text: &str| {
-        let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))
-    };
-    write("campaign.toml", &c.text)?;
-    write("base.toml", &c.base.scenario.to_toml())?;
     let info = results::ShardInfo {
         campaign: c.name.clone(),
         description: c.description.clone(),
@@ -258,7 +258,56 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         param_paths: c.param_paths.clone(),
         revision: REVISION.to_string(),
     };
+    let (dir, earlier) = match (&a.out, a.resume) {
+        (Some(out), true) => (out.clone(), resume::open(out, &info)?),
+        _ => (
+            create_run_dir(a.out.as_deref(), &format!("campaign-{}", c.name))?,
+            resume::Earlier::default(),
+        ),
+    };
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| CliError::infra(format!("{}: {e}", p.display())))
+    };
+    write("campaign.toml", &c.text)?;
+    write("base.toml", &c.base.scenario.to_toml())?;
     results::write_shard(&dir.join("shard.json"), &info)?;
+    let todo: Vec<&spec::Entry> = mine
+        .iter()
+        .copied()
+        .filter(|e| !earlier.done.contains_key(&e.id))
+        .collect();
+    if a.resume && todo.is_empty() {
+        let rows: Vec<run::Row> = earlier.done.into_values().collect();
+        let hits = fail_on_hits(&rows, &fail_on);
+        if !a.json {
+            println!(
+                "{}: every entry of this directory had finished ({}): nothing to run, nothing rewritten",
+                dir.display(),
+                rows.len()
+            );
+        }
+        return Ok(if hits.is_empty() {
+            EXIT_OK
+        } else {
+            EXIT_FAILED
+        });
+    }
+    if !earlier.done.is_empty() && !a.json {
+        println!(
+            "{}: resuming: {} of {} entries had finished, running the other {}",
+            dir.display(),
+            earlier.done.len(),
+            mine.len(),
+            todo.len()
+        );
+    }
+    let todo_ids: Vec<usize> = todo.iter().map(|e| e.id).collect();
+    resume::set_aside_unfinished(&dir, &todo_ids)?;
+    let journal = std::sync::Mutex::new(results::RowAppender::open(
+        &dir.join(resume::JOURNAL),
+        &info.param_paths,
+    )?);
     let plan = run::RunPlan {
         mode: c.mode,
         jobs,
@@ -266,11 +315,12 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         out_dir: &dir,
         keep_runs: a.keep_runs,
         progress: !a.json,
+        journal: Some(&journal),
     };
-    let workers = run::Workers::of(&plan, mine.len(), run::cpus());
+    let workers = run::Workers::of(&plan, todo.len(), run::cpus());
     let rss_before = throughput::current_rss_bytes();
     let t0 = std::time::Instant::now();
-    let rows = run::run_entries(&mine, &plan, workers)?;
+    let mut rows = run::run_entries(&todo, &plan, workers)?;
     let wall = t0.elapsed().as_secs_f64();
     let tp = throughput::Throughput::measured(
         workers.jobs,
@@ -280,7 +330,13 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         rss_before,
         c.mode != spec::Mode::InProcess,
     );
-    finish(&dir, &info, &rows, wall, Some(&tp), &fail_on, a.json)
+    rows.extend(earlier.done.into_values());
+    rows.sort_by_key(|r| r.entry_id);
+    let code = finish(&dir, &info, &rows, wall, Some(&tp), &fail_on, a.json)?;
+    // results.csv now holds every row: the journal has served.
+    drop(journal);
+    let _ = std::fs::remove_file(dir.join(resume::JOURNAL));
+    Ok(code)
 }
 
 /// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry

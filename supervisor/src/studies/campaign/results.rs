@@ -74,52 +74,111 @@ fn s(v: &Option<String>) -> String {
     v.clone().unwrap_or_default()
 }
 
+/// The cells of `r`, in [`header`]'s order.
+fn record(r: &Row) -> Vec<String> {
+    let mut rec = vec![
+        r.entry_id.to_string(),
+        r.fault.clone(),
+        f(r.magnitude),
+        f(r.t_inject_s),
+        f(r.duration_s),
+    ];
+    rec.extend(r.params.iter().map(|(_, v)| v.to_string()));
+    rec.extend([
+        r.seed.to_string(),
+        r.outcome.clone(),
+        r.expectation.clone(),
+        r.expected_outcomes.clone(),
+        s(&r.layer),
+        s(&r.reason),
+        u(r.fault_tick),
+        u(r.trip_tick),
+        u(r.detection_latency_ticks),
+        f(r.detection_latency_ms),
+        s(&r.attribution),
+        r.trips.to_string(),
+        f(r.max_error_after_fault_deg),
+        f(r.max_hold_error_deg),
+        f(r.max_chamber_pressure_bar),
+        f(r.final_surface_angle_deg),
+        r.trace_blake3.clone(),
+        r.run_dir.clone(),
+        r.error.clone(),
+        r.wall_s.to_string(),
+    ]);
+    rec
+}
+
 /// Writes `results.csv`.
 pub fn write_csv(path: &Path, param_paths: &[String], rows: &[Row]) -> Result<(), CliError> {
     let err = |e: &dyn std::fmt::Display| CliError::infra(format!("{}: {e}", path.display()));
     let mut w = csv::Writer::from_path(path).map_err(|e| err(&e))?;
     w.write_record(header(param_paths)).map_err(|e| err(&e))?;
     for r in rows {
-        let mut rec = vec![
-            r.entry_id.to_string(),
-            r.fault.clone(),
-            f(r.magnitude),
-            f(r.t_inject_s),
-            f(r.duration_s),
-        ];
-        rec.extend(r.params.iter().map(|(_, v)| v.to_string()));
-        rec.extend([
-            r.seed.to_string(),
-            r.outcome.clone(),
-            r.expectation.clone(),
-            r.expected_outcomes.clone(),
-            s(&r.layer),
-            s(&r.reason),
-            u(r.fault_tick),
-            u(r.trip_tick),
-            u(r.detection_latency_ticks),
-            f(r.detection_latency_ms),
-            s(&r.attribution),
-            r.trips.to_string(),
-            f(r.max_error_after_fault_deg),
-            f(r.max_hold_error_deg),
-            f(r.max_chamber_pressure_bar),
-            f(r.final_surface_angle_deg),
-            r.trace_blake3.clone(),
-            r.run_dir.clone(),
-            r.error.clone(),
-            r.wall_s.to_string(),
-        ]);
-        w.write_record(&rec).map_err(|e| err(&e))?;
+        w.write_record(record(r)).map_err(|e| err(&e))?;
     }
     w.flush().map_err(|e| err(&e))
+}
+
+/// Rows appended one at a time to a file with [`write_csv`]'s columns, each flushed as a whole line (the
+/// campaign's journal: what survives an interrupted run).
+pub struct RowAppender {
+    w: csv::Writer<std::fs::File>,
+    path: std::path::PathBuf,
+}
+
+impl RowAppender {
+    /// Opens `path` for appending; a new (or empty) file gets the header first.
+    pub fn open(path: &Path, param_paths: &[String]) -> Result<RowAppender, CliError> {
+        let err = |e: &dyn std::fmt::Display| CliError::infra(format!("{}: {e}", path.display()));
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| err(&e))?;
+        let empty = file.metadata().map_err(|e| err(&e))?.len() == 0;
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(file);
+        if empty {
+            w.write_record(header(param_paths)).map_err(|e| err(&e))?;
+            w.flush().map_err(|e| err(&e))?;
+        }
+        Ok(RowAppender {
+            w,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Appends `r` and flushes it.
+    pub fn append(&mut self, r: &Row) -> Result<(), CliError> {
+        let err =
+            |e: &dyn std::fmt::Display| CliError::infra(format!("{}: {e}", self.path.display()));
+        self.w.write_record(record(r)).map_err(|e| err(&e))?;
+        self.w.flush().map_err(|e| err(&e))
+    }
 }
 
 /// Reads back `results.csv` (a shard's, for a merge); errors name the file and the line.
 pub fn read_csv(path: &Path, param_paths: &[String]) -> Result<Vec<Row>, CliError> {
     let src = path.display().to_string();
-    let mut rd = csv::Reader::from_path(path)
+    let rd = csv::Reader::from_path(path)
         .map_err(|e| CliError::invalid(format!("{src}: cannot read: {e}")))?;
+    read_rows(rd, &src, param_paths)
+}
+
+/// Reads rows written by [`RowAppender`] from `text`: a last line cut short (the run was killed while
+/// writing it) is left out, as if that entry had not finished.
+pub fn read_appended(text: &str, src: &str, param_paths: &[String]) -> Result<Vec<Row>, CliError> {
+    let whole = text.rfind('\n').map_or("", |i| &text[..=i]);
+    read_rows(csv::Reader::from_reader(whole.as_bytes()), src, param_paths)
+}
+
+fn read_rows<R: std::io::Read>(
+    mut rd: csv::Reader<R>,
+    src: &str,
+    param_paths: &[String],
+) -> Result<Vec<Row>, CliError> {
     let want = header(param_paths);
     let got: Vec<String> = rd
         .headers()

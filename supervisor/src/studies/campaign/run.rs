@@ -10,6 +10,7 @@ use std::time::Instant;
 use serde::Serialize;
 use serde_json::Value;
 
+use super::results::RowAppender;
 use super::spec::{Entry, Mode};
 use crate::error::CliError;
 use crate::outputs::trace::{read_trace_csv, TraceData};
@@ -96,6 +97,9 @@ pub struct RunPlan<'a> {
     /// In process: also write each entry's run directory.
     pub keep_runs: bool,
     pub progress: bool,
+    /// Where each finished row is appended as it finishes (the directory's journal, which a resumed run
+    /// reads back: [`super::resume`]).
+    pub journal: Option<&'a Mutex<RowAppender>>,
 }
 
 /// How `entries` run under `plan`: the workers, and where an in-process entry records its trace.
@@ -160,7 +164,16 @@ pub fn run_entries(
                 if fatal.lock().map(|f| f.is_some()).unwrap_or(true) {
                     break;
                 }
-                match run_entry(e, plan, workers.threaded_recorder) {
+                match run_entry(e, plan, workers.threaded_recorder).and_then(|row| {
+                    if let Some(j) = plan.journal {
+                        j.lock()
+                            .map_err(|_| {
+                                CliError::infra("campaign: the journal's lock is poisoned")
+                            })?
+                            .append(&row)?;
+                    }
+                    Ok(row)
+                }) {
                     Ok(row) => {
                         if let Ok(mut r) = rows.lock() {
                             r.push(row);
@@ -505,6 +518,7 @@ mod tests {
             out_dir: Path::new("/nonexistent"),
             keep_runs: false,
             progress: false,
+            journal: None,
         };
         let w = |mode, jobs, n, cpus| Workers::of(&plan(mode, jobs), n, cpus);
         let threaded = |jobs| Workers {
@@ -569,6 +583,7 @@ mod tests {
             out_dir: Path::new("/nonexistent"),
             keep_runs: false,
             progress: false,
+            journal: None,
         };
         row_of(e, &e.loaded, &report, &trace, &plan, String::new())
     }
