@@ -4,7 +4,8 @@
 //! array of `supervisor/campaigns/campaign.sbatch`; `supervisor/campaigns/campaign-parallel.sh`), merges
 //! them and compares results.csv with the unsharded run's. Here the merged results.json must equal the
 //! unsharded one too (campaign hash; every row's entry, outcome, latency, trace hash; wall-clock aside),
-//! every process a script started must be gone when it ends, whatever happened, and the recipes in
+//! every process a script started must be gone when it ends, also when it is stopped part-way (SIGTERM while
+//! its job array runs: its jobs cancelled, their slurmstepd gone, every daemon stopped), and the recipes in
 //! `supervisor/campaigns/README.md` must be the files the scripts submit.
 //!
 //! Both scripts need what `.ci/run` installs (slurmctld, slurmd, slurm-client, munge, parallel), and
@@ -30,12 +31,10 @@ struct Ran {
     log: String,
 }
 
-/// Runs `tests/batch/<script> WORK`, in a process group of its own, bounded: past [`TIMEOUT`] it gets
-/// SIGTERM (its trap stops what it started) and 60 s later the group gets SIGKILL.
-fn run_script(script: &str, work: &Path) -> Ran {
-    let log_path = work.with_extension("log");
-    let log = std::fs::File::create(&log_path).unwrap();
-    let mut g = ChildGuard::spawn(
+/// Starts `tests/batch/<script> WORK` in a process group of its own, output to WORK.log.
+fn spawn_script(script: &str, work: &Path) -> ChildGuard {
+    let log = std::fs::File::create(work.with_extension("log")).unwrap();
+    ChildGuard::spawn(
         Command::new("bash")
             .arg(workspace().join("tests/batch").join(script))
             .arg(work)
@@ -45,9 +44,15 @@ fn run_script(script: &str, work: &Path) -> Ran {
             .stderr(log)
             .process_group(0),
     )
-    .unwrap_or_else(|e| panic!("cannot start {script}: {e}"));
+    .unwrap_or_else(|e| panic!("cannot start {script}: {e}"))
+}
+
+/// Waits up to `timeout` for the script of `g`; past it the script gets SIGTERM (its trap stops what it
+/// started), 60 s later its group SIGKILL, and the test fails.
+fn wait_script(mut g: ChildGuard, script: &str, work: &Path, timeout: Duration) -> Ran {
+    let log_path = work.with_extension("log");
     let pid = g.pid() as libc::pid_t;
-    let status = match g.wait_timeout(TIMEOUT).unwrap() {
+    let status = match g.wait_timeout(timeout).unwrap() {
         Some(s) => s,
         None => {
             // SAFETY: `pid` is our unreaped child.
@@ -56,13 +61,18 @@ fn run_script(script: &str, work: &Path) -> Ran {
             // SAFETY: the group our child leads; anything left in it is ours.
             unsafe { libc::kill(-pid, libc::SIGKILL) };
             let log = std::fs::read_to_string(&log_path).unwrap_or_default();
-            panic!("{script} still running after {TIMEOUT:?}: ended\n{log}");
+            panic!("{script} still running after {timeout:?}: ended\n{log}");
         }
     };
     Ran {
         code: status.code(),
         log: std::fs::read_to_string(&log_path).unwrap_or_default(),
     }
+}
+
+/// Runs `tests/batch/<script> WORK` to its end, bounded by [`TIMEOUT`].
+fn run_script(script: &str, work: &Path) -> Ran {
+    wait_script(spawn_script(script, work), script, work, TIMEOUT)
 }
 
 /// Every process listed in WORK/pids ("PID NAME" lines) ends, bounded.
@@ -143,6 +153,71 @@ fn a_slurm_job_array_of_shards_merges_into_the_unsharded_run() {
         .collect();
     assert_eq!(logs.len(), 8, "4 tasks x 2 campaigns:\n{}", ran.log);
     println!("{}", ran.log);
+}
+
+#[test]
+fn a_slurm_run_stopped_part_way_leaves_nothing_behind() {
+    let tmp = TempDir::new_in(&std::env::temp_dir(), "eha-slurm-stop").unwrap();
+    let work = tmp.path().join("work");
+    let g = spawn_script("slurm.sh", &work);
+    // Stopped while its first job array runs: the tasks started, the script waits in sbatch --wait.
+    let t0 = std::time::Instant::now();
+    let log = work.with_extension("log");
+    let submitted = loop {
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if text.contains("timing: catalogue unsharded") || text.contains("slurm.sh: ") {
+            break text.contains("timing: catalogue unsharded");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "no progress:\n{text}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(
+        submitted,
+        "slurm.sh failed early:\n{}",
+        std::fs::read_to_string(&log).unwrap()
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: the script is our unreaped child.
+    unsafe { libc::kill(g.pid() as libc::pid_t, libc::SIGTERM) };
+    let ran = wait_script(g, "slurm.sh", &work, Duration::from_secs(120));
+    assert_eq!(
+        ran.code,
+        Some(130),
+        "ended by the signal, through its trap:\n{}",
+        ran.log
+    );
+    assert_eq!(
+        nothing_left(&work),
+        3,
+        "munged, slurmctld, slurmd:\n{}",
+        ran.log
+    );
+    // No step of its cluster is left either (a zombie not yet reaped by init counts as gone).
+    let conf = format!("SLURM_CONF={}", work.join("slurm/slurm.conf").display());
+    let stepds: Vec<String> = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .bytes()
+                .all(|b| b.is_ascii_digit())
+        })
+        .filter(|e| {
+            std::fs::read_to_string(e.path().join("comm")).is_ok_and(|c| c.trim() == "slurmstepd")
+                && std::fs::read(e.path().join("environ"))
+                    .is_ok_and(|env| env.split(|b| *b == 0).any(|v| v == conf.as_bytes()))
+        })
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        stepds.is_empty(),
+        "slurmstepd left: {stepds:?}\n{}",
+        ran.log
+    );
 }
 
 #[test]
