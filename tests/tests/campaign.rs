@@ -345,19 +345,13 @@ fn resume_continues_an_interrupted_shard(tmp: &Path, finished: &Path) {
     );
 
     // Shard 2/2 again, killed once its journal holds a few rows, then resumed.
+    const SHARD_2: &[&str] = &["run", "catalogue", "--shard", "2/2", "--jobs", "1"];
     let d = tmp.join("resumed");
     let mut g = ChildGuard::spawn(
         Command::new(release_bin("eha"))
-            .args([
-                "campaign",
-                "run",
-                "catalogue",
-                "--shard",
-                "2/2",
-                "--jobs",
-                "1",
-                "--out",
-            ])
+            .arg("campaign")
+            .args(SHARD_2)
+            .arg("--out")
             .arg(&d)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -381,18 +375,7 @@ fn resume_continues_an_interrupted_shard(tmp: &Path, finished: &Path) {
     if killed {
         let partial = std::fs::read_to_string(&journal).unwrap();
         assert!(!d.join("results.csv").exists(), "killed before its results");
-        let out = eha(
-            &[
-                "run",
-                "catalogue",
-                "--shard",
-                "2/2",
-                "--jobs",
-                "1",
-                "--resume",
-            ],
-            &d,
-        );
+        let out = eha(&[SHARD_2, &["--resume"]].concat(), &d);
         assert_eq!(out.status.code(), Some(0), "{}", out.stderr);
         assert!(out.stdout.contains("resuming: "), "{}", out.stdout);
         let kept = partial.lines().count() - 1;

@@ -145,19 +145,11 @@ mod tests {
     use super::*;
 
     fn shard(i: usize, n: usize) -> ShardInfo {
-        ShardInfo {
-            campaign: "c".into(),
-            description: String::new(),
-            campaign_sha256: "abc".into(),
-            mode: "in-process".into(),
-            seed: 1,
-            tolerated_error_max_deg: 0.5,
-            entries_total: 8,
-            shard: Some([i, n]),
-            entry_ids: (0..8).filter(|id| id % n == i - 1).collect(),
-            param_paths: Vec::new(),
-            revision: "r".into(),
-        }
+        ShardInfo::for_tests(
+            8,
+            Some([i, n]),
+            (0..8).filter(|id| id % n == i - 1).collect(),
+        )
     }
 
     #[test]

@@ -30,6 +30,30 @@ pub struct ShardInfo {
     pub revision: String,
 }
 
+impl ShardInfo {
+    /// A campaign `c` (hash `abc`) of `entries_total` entries, `shard` of it covering `entry_ids`: for tests.
+    #[cfg(test)]
+    pub fn for_tests(
+        entries_total: usize,
+        shard: Option<[usize; 2]>,
+        entry_ids: Vec<usize>,
+    ) -> Self {
+        ShardInfo {
+            campaign: "c".into(),
+            description: String::new(),
+            campaign_sha256: "abc".into(),
+            mode: "in-process".into(),
+            seed: 1,
+            tolerated_error_max_deg: 0.5,
+            entries_total,
+            shard,
+            entry_ids,
+            param_paths: Vec::new(),
+            revision: "r".into(),
+        }
+    }
+}
+
 /// The fixed columns before the parameters, and after them.
 const LEAD: [&str; 5] = ["entry_id", "fault", "magnitude", "t_inject_s", "duration_s"];
 const TAIL: [&str; 20] = [

@@ -125,19 +125,7 @@ mod tests {
     use crate::studies::campaign::results::{write_csv, RowAppender};
 
     fn info(shard: Option<[usize; 2]>, ids: Vec<usize>) -> ShardInfo {
-        ShardInfo {
-            campaign: "c".into(),
-            description: String::new(),
-            campaign_sha256: "abc".into(),
-            mode: "in-process".into(),
-            seed: 1,
-            tolerated_error_max_deg: 0.5,
-            entries_total: 4,
-            shard,
-            entry_ids: ids,
-            param_paths: Vec::new(),
-            revision: "r".into(),
-        }
+        ShardInfo::for_tests(4, shard, ids)
     }
 
     fn row(id: usize, outcome: &str) -> Row {
