@@ -1,7 +1,7 @@
 //! `eha soak` on the release binaries: a 20 s soak with 5 s intervals. Asserted: what holds whatever the
 //! host does (every tick accounted for at both ends, the supervisor's counts equal the processes', no
 //! dropped record, memory flat after warm-up, no project allocation in the loops, the interval log reads
-//! back in the standard format). Latency figures are reported, never asserted.
+//! back in the standard format, progress lines on stderr). Latency figures are reported, never asserted.
 
 use std::path::Path;
 use std::process::Command;
@@ -120,4 +120,22 @@ fn soak_20s_accounts_for_every_tick_and_stays_flat() {
         !out.join("records.bin").exists(),
         "full-rate records only with --keep-records"
     );
+    // Progress on stderr (stderr is a pipe): a line per 10 % of the 20 s, run time rising.
+    let progress: Vec<f64> = r
+        .stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("eha soak: "))
+        .map(|l| {
+            assert!(
+                l.contains(" intervals, ") && l.contains(" misses, ") && l.contains(" trips, "),
+                "{l}"
+            );
+            let (run, _) = l
+                .split_once("/20.0 s run (")
+                .unwrap_or_else(|| panic!("{l}"));
+            run.parse().unwrap_or_else(|e| panic!("{e}: {l}"))
+        })
+        .collect();
+    assert!(progress.len() >= 5, "progress lines: {}", r.stderr);
+    assert!(progress.windows(2).all(|w| w[0] <= w[1]), "{}", r.stderr);
 }

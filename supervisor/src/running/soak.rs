@@ -8,7 +8,9 @@
 //! counters (misses = overruns, late commands, skips, stalls, trips, loop allocations), and the loop thread's
 //! kernel counters from /proc (minor and major page faults, voluntary and involuntary context switches), the
 //! processes' RSS; one `soak.csv` row per process and interval. At the end (or at Ctrl-C: the run stops and
-//! reports what ran) `report.json` gets a `soak` key and the soak plots are drawn.
+//! reports what ran) `report.json` gets a `soak` key and the soak plots are drawn. While it goes, the
+//! supervisor's loop (never the real-time processes) reports its progress on stderr: run time of
+//! `--duration`, intervals closed, misses and trips so far ([`crate::outputs::progress`]).
 //!
 //! What grows with time: `soak.csv` and `soak.hlog` (one line per interval), the decimated `trace.csv`
 //! (its disk rate is reported) and `records.bin` only with `--keep-records`. The in-memory trace copy is
@@ -28,6 +30,7 @@ use serde::Serialize;
 
 use super::run_cmd::{run_with, LoopView, RunArgs, RunHooks};
 use crate::error::{CliError, CliResult};
+use crate::outputs::progress::{Progress, Shown, Tally, Task};
 use crate::studies::scenarios::load_at;
 use crate::tools::load::{Load, LoadKind};
 
@@ -85,6 +88,10 @@ pub struct SoakArgs {
     /// Print report.json instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (by default a bar on a terminal, else a line per 10 % of the duration or per
+    /// minute; JSON lines under --json).
+    #[arg(long)]
+    pub quiet: bool,
     #[command(flatten)]
     pub rate: crate::studies::rate::RateArg,
 }
@@ -213,6 +220,8 @@ struct Intervals {
     supervisor_rss_kib: Vec<u64>,
     dropped: u64,
     rows_merged: u64,
+    /// Misses and trips of the closed intervals, both processes.
+    closed: Tally,
     error: Option<String>,
 }
 
@@ -303,6 +312,8 @@ impl Intervals {
             if let Err(e) = r {
                 self.error.get_or_insert(e.to_string());
             }
+            self.closed.misses += row.misses;
+            self.closed.trips += row.trips;
             self.rows.push(row);
             t.hist.reset();
             t.at_start = cur;
@@ -315,6 +326,25 @@ impl Intervals {
         let _ = self.csv.flush();
         self.index += 1;
         self.start = end;
+    }
+
+    /// The progress figures so far: intervals closed, misses and trips including the open interval's.
+    fn so_far(&self) -> Tally {
+        let mut t = Tally {
+            intervals: self.index,
+            ..self.closed
+        };
+        for track in &self.tracks {
+            let cur = track.last.unwrap_or(track.at_start);
+            t.misses += cur.overruns.saturating_sub(track.at_start.overruns);
+            t.trips += track.trips;
+        }
+        t
+    }
+
+    /// How long the run has gone, from the first loop pass.
+    fn run_time(&self) -> Duration {
+        self.t0.map_or(Duration::ZERO, |t0| t0.elapsed())
     }
 }
 
@@ -510,6 +540,12 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         duration_ns / 1_000_000_000 + 60,
     )?;
     let wall0 = Instant::now();
+    let progress = Progress::start(
+        Shown::of(args.quiet, args.json),
+        Task::Soak {
+            duration_ms: duration_ns / 1_000_000,
+        },
+    );
     let mut on_loop = |v: &LoopView<'_>| {
         if state.is_none() && open_err.is_none() {
             match open_intervals(v.dir, interval) {
@@ -519,6 +555,8 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         }
         if let Some(s) = state.as_mut() {
             s.on_loop(v);
+            let ms = u64::try_from(s.run_time().as_millis()).unwrap_or(u64::MAX);
+            progress.set(ms.min(duration_ns / 1_000_000), s.so_far());
         }
     };
     let code = {
@@ -535,6 +573,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         r
     };
     let wall_s = wall0.elapsed().as_secs_f64();
+    progress.finish();
     let load_desc = load.stop();
     let code = code?;
     let dir = dir_cell
@@ -623,6 +662,7 @@ fn open_intervals(dir: &std::path::Path, interval: Duration) -> Result<Intervals
         supervisor_rss_kib: Vec::new(),
         dropped: 0,
         rows_merged: 0,
+        closed: Tally::default(),
         error: None,
     })
 }

@@ -85,7 +85,7 @@ fn stiff_parameter_range_ends_stay_finite_at_the_default_step() {
         decimate: 1,
         records: false,
         out_dir: None,
-        progress: false,
+        progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
     };
     let nominal = EhaParams::nominal();

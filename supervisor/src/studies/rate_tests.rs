@@ -11,7 +11,7 @@ fn opts() -> SimOptions {
         decimate: 10,
         records: false,
         out_dir: None,
-        progress: false,
+        progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
     }
 }

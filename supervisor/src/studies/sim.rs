@@ -17,6 +17,7 @@ use rt_core::units::Ns;
 use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
+use crate::outputs::progress::{Progress, Shown, Tally, Task};
 use crate::outputs::report::{DivergenceReport, InterlockEvent};
 use crate::outputs::trace::{TraceFiles, TraceOptions, TraceOutcome, TraceWriter};
 use crate::running::guard::Delivered;
@@ -127,6 +128,8 @@ pub struct ControllerTrip {
 /// How many of the newest commands the in-process exchange keeps, by tick (the longest delay of the
 /// catalogue is 100 ticks; an overrun adds one).
 const SENT_RING: usize = 128;
+/// The run's progress is looked at once in this many ticks (a clock read when it is shown), not every tick.
+const PROGRESS_EVERY_TICKS: u64 = 1000;
 
 /// Both sides in one thread, with the logical twins of the process and timing faults and of the
 /// supervisor layer (docs/DESIGN.md section 2): the controller answers y_k only when the plan says it is alive,
@@ -226,7 +229,8 @@ pub struct SimOptions {
     pub decimate: u32,
     pub records: bool,
     pub out_dir: Option<PathBuf>,
-    pub progress: bool,
+    /// Progress on stderr (long runs only: see [`crate::outputs::progress`]).
+    pub progress: Shown,
     /// Hash, format and write the trace on a recorder thread of its own (`eha sim`), or on the simulating
     /// thread (a campaign whose workers already keep every CPU busy). The trace is the same either way.
     pub threaded_recorder: bool,
@@ -309,7 +313,13 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
     };
     let mut writer = TraceWriter::create(trace_schema()?, &files, &topts)?;
     let mut row = [0.0f64; ROW_LEN];
-    let bar = crate::outputs::progress::bar(opts.progress, timing.ticks, "sim");
+    let progress = Progress::start(
+        opts.progress,
+        Task::Sim {
+            ticks: timing.ticks,
+            period_ns: timing.period_ns,
+        },
+    );
     let late_col = PLANT_OFFSET
         + PLANT_COLUMNS
             .iter()
@@ -334,13 +344,14 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
             fault_mask.push((k, mask as u64));
         }
         writer.push(&row)?;
-        if k % 10_000 == 0 {
-            bar.set(k);
+        if k % PROGRESS_EVERY_TICKS == 0 {
+            progress.set(k, Tally::default());
         }
     }
     let trace = writer.finish()?;
     let wall_s = t0.elapsed().as_secs_f64();
-    bar.done();
+    progress.set(timing.ticks, Tally::default());
+    progress.finish();
     let events = sim.events(&l.scenario, timing.period_ns, &late);
     let divergence = sim.plant.divergence().map(|d| DivergenceReport {
         tick: d.tick,

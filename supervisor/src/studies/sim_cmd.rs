@@ -10,6 +10,7 @@ use super::scenarios::{load_at, Loaded};
 use super::sim::{run_in_process, RunTiming, SimOptions, SimRun};
 use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
 use crate::outputs::fixed;
+use crate::outputs::progress::Shown;
 use crate::outputs::report::{
     result_of, Check, Counters, DivergenceReport, FaultReport, InterlockReport, RESULT_FAIL,
     RESULT_PASS, RESULT_RAN, SCHEMA_VERSION,
@@ -35,6 +36,10 @@ pub struct SimArgs {
     /// Print the report as JSON instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (by default a sim that lasts over 2 s shows a bar on a terminal, else a line
+    /// per 10 % or per minute; JSON lines under --json).
+    #[arg(long)]
+    pub quiet: bool,
     #[command(flatten)]
     pub rate: super::rate::RateArg,
 }
@@ -83,7 +88,7 @@ pub fn run(args: &SimArgs) -> CliResult {
         decimate: args.decimate,
         records: args.records,
         out_dir: Some(dir.clone()),
-        progress: !args.json,
+        progress: Shown::of(args.quiet, args.json),
         threaded_recorder: true,
     };
     let run = run_in_process(&mut l, &opts)?;

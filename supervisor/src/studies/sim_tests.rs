@@ -19,7 +19,7 @@ fn opts(decimate: u32) -> SimOptions {
         decimate,
         records: false,
         out_dir: None,
-        progress: false,
+        progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
     }
 }

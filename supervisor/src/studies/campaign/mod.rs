@@ -77,9 +77,14 @@ pub struct RunArgs {
     pub dry_run: bool,
     #[command(flatten)]
     pub fail_on: FailOnArgs,
-    /// Print the account as one JSON object (no progress bar; errors as one JSON object on stderr).
+    /// Print the account as one JSON object (errors as one JSON object on stderr; progress lines on stderr
+    /// are JSON lines too).
     #[arg(long)]
     pub json: bool,
+    /// No progress on stderr (by default a bar on a terminal, else a line per 10 % of the entries or per
+    /// minute).
+    #[arg(long)]
+    pub quiet: bool,
     #[command(flatten)]
     pub rate: crate::studies::rate::RateArg,
 }
@@ -265,7 +270,7 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         tolerated_error_max_deg: c.tolerated_error_max_deg,
         out_dir: &dir,
         keep_runs: a.keep_runs,
-        progress: !a.json,
+        progress: crate::outputs::progress::Shown::of(a.quiet, a.json),
     };
     let workers = run::Workers::of(&plan, mine.len(), run::cpus());
     let rss_before = throughput::current_rss_bytes();

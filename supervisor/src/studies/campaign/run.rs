@@ -12,6 +12,7 @@ use serde_json::Value;
 
 use super::spec::{Entry, Mode};
 use crate::error::CliError;
+use crate::outputs::progress::{Progress, Shown, Tally, Task};
 use crate::outputs::trace::{read_trace_csv, TraceData};
 use crate::studies::evaluate::controlled_deg;
 use crate::studies::scenarios::Loaded;
@@ -77,6 +78,13 @@ pub struct Row {
     pub wall_s: f64,
 }
 
+impl Row {
+    /// A failure in the campaign's progress: the entry's expectation is `not_met`, or it could not run.
+    pub fn is_failure(&self) -> bool {
+        self.expectation == "not_met" || self.outcome == "error"
+    }
+}
+
 fn params_as_map<S: serde::Serializer>(p: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
     use serde::ser::SerializeMap;
     let mut m = s.serialize_map(Some(p.len()))?;
@@ -95,7 +103,8 @@ pub struct RunPlan<'a> {
     pub out_dir: &'a Path,
     /// In process: also write each entry's run directory.
     pub keep_runs: bool,
-    pub progress: bool,
+    /// Progress on stderr (entries done, failures so far).
+    pub progress: Shown,
 }
 
 /// How `entries` run under `plan`: the workers, and where an in-process entry records its trace.
@@ -148,7 +157,12 @@ pub fn run_entries(
     workers: Workers,
 ) -> Result<Vec<Row>, CliError> {
     let jobs = workers.jobs;
-    let bar = progress(plan.progress, entries.len() as u64);
+    let progress = Progress::start(
+        plan.progress,
+        Task::Campaign {
+            entries: entries.len() as u64,
+        },
+    );
     let next = AtomicUsize::new(0);
     let rows: Mutex<Vec<Row>> = Mutex::new(Vec::with_capacity(entries.len()));
     let fatal: Mutex<Option<CliError>> = Mutex::new(None);
@@ -162,12 +176,17 @@ pub fn run_entries(
                 }
                 match run_entry(e, plan, workers.threaded_recorder) {
                     Ok(row) => {
+                        let failures = u64::from(row.is_failure());
                         if let Ok(mut r) = rows.lock() {
                             r.push(row);
                         }
-                        if let Some(b) = &bar {
-                            b.inc(1);
-                        }
+                        progress.add(
+                            1,
+                            Tally {
+                                failures,
+                                ..Tally::default()
+                            },
+                        );
                     }
                     Err(err) => {
                         if let Ok(mut f) = fatal.lock() {
@@ -178,9 +197,7 @@ pub fn run_entries(
             });
         }
     });
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     if let Some(e) = fatal.into_inner().ok().flatten() {
         return Err(e);
     }
@@ -189,21 +206,6 @@ pub fn run_entries(
         .map_err(|_| CliError::infra("campaign: a worker panicked"))?;
     rows.sort_by_key(|r| r.entry_id);
     Ok(rows)
-}
-
-fn progress(show: bool, total: u64) -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if !show || !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let b = indicatif::ProgressBar::new(total);
-    let style = indicatif::ProgressStyle::with_template(
-        "campaign [{bar:40}] {pos}/{len} entries, {elapsed} (eta {eta})",
-    )
-    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-    .progress_chars("=> ");
-    b.set_style(style);
-    Some(b)
 }
 
 /// The directory name of entry `id`'s run, relative to the campaign's directory.
@@ -239,7 +241,7 @@ fn run_in_process_entry(
         decimate: 10,
         records: false,
         out_dir: dir.clone(),
-        progress: false,
+        progress: Shown::Quiet,
         threaded_recorder,
     };
     let outcome = run_in_process(&mut l, &opts).and_then(|run| {
@@ -504,7 +506,7 @@ mod tests {
             tolerated_error_max_deg: 0.5,
             out_dir: Path::new("/nonexistent"),
             keep_runs: false,
-            progress: false,
+            progress: Shown::Quiet,
         };
         let w = |mode, jobs, n, cpus| Workers::of(&plan(mode, jobs), n, cpus);
         let threaded = |jobs| Workers {
@@ -568,7 +570,7 @@ mod tests {
             tolerated_error_max_deg: 0.5,
             out_dir: Path::new("/nonexistent"),
             keep_runs: false,
-            progress: false,
+            progress: Shown::Quiet,
         };
         row_of(e, &e.loaded, &report, &trace, &plan, String::new())
     }
