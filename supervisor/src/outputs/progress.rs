@@ -124,10 +124,7 @@ pub fn eta(task: &Task, s: &Snapshot) -> Option<Duration> {
 
 /// Percent done, rounded down (100 only when all is done; 100 for an empty run).
 pub fn percent(done: u64, total: u64) -> u64 {
-    if total == 0 {
-        return 100;
-    }
-    done.min(total) * 100 / total
+    (done.min(total) * 100).checked_div(total).unwrap_or(100)
 }
 
 /// Simulated seconds of `ticks` ticks of `period_ns`.
@@ -240,11 +237,9 @@ impl LineRule {
         if elapsed < self.delay {
             return false;
         }
-        let tenths = if total == 0 {
-            TENTHS
-        } else {
-            done.min(total) * TENTHS / total
-        };
+        let tenths = (done.min(total) * TENTHS)
+            .checked_div(total)
+            .unwrap_or(TENTHS);
         let since = elapsed.saturating_sub(self.last.map_or(Duration::ZERO, |(t, _)| t));
         if tenths > self.tenths || since >= LINE_EVERY {
             self.tenths = self.tenths.max(tenths);
