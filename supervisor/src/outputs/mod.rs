@@ -1,6 +1,8 @@
-//! Outputs: run directories, traces and their hash, binary records, tracking metrics, plots, progress.
+//! Outputs: run directories, traces and their hash, binary records, tracking metrics, plots, progress, the
+//! JUnit file.
 
 pub mod hash;
+pub mod junit;
 pub mod metrics;
 pub mod plots;
 pub mod progress;

@@ -89,6 +89,8 @@ pub struct RunArgs {
     pub json: bool,
     #[command(flatten)]
     pub rate: crate::studies::rate::RateArg,
+    #[command(flatten)]
+    pub junit: crate::outputs::junit::JunitArg,
 }
 
 /// What a caller other than `eha run` (the soak) changes in a run, and sees of it while it goes.
@@ -133,6 +135,7 @@ pub fn run(args: &RunArgs) -> CliResult {
 /// `eha run` of an already loaded scenario, with `hooks`.
 pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
     let opts = RunOptions::parse(args)?;
+    let junit = args.junit.claim()?;
     let mut l = l;
     let timing = resolve_timing(&mut l)?;
     let files = prepare_run_dir(args, &l, &timing)?;
@@ -247,6 +250,11 @@ pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
         interrupted: watched.interrupted,
     })?;
     write_run_dir(&dir, &l, &timing, &report, &sim_run)?;
+    if let Some(j) = &junit {
+        j.write(&crate::studies::run_junit::run_junit(
+            "eha run", &report, &dir,
+        ))?;
+    }
     if !exit.ok && !watched.interrupted {
         crate::error::warn(
             args.json,

@@ -498,6 +498,7 @@ pub fn soak(args: &SoakArgs) -> CliResult {
         no_pm_qos: args.no_pm_qos,
         json: false,
         rate: crate::studies::rate::RateArg::default(),
+        junit: crate::outputs::junit::JunitArg::default(),
     };
     // The interval files go where the run puts its directory; they are opened at the first loop pass.
     let mut state: Option<Intervals> = None;

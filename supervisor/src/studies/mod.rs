@@ -1,5 +1,6 @@
 //! Studies: scenarios (loading, validation, the built-in catalogue), the in-process simulation (`eha sim`),
-//! its evaluation and interlock trips, injected and process faults, `eha replay`, and campaigns.
+//! its evaluation and interlock trips, injected and process faults, `eha replay`, a run's JUnit XML, and
+//! campaigns.
 
 pub mod campaign;
 pub mod evaluate;
@@ -7,6 +8,7 @@ pub mod fault_scenarios;
 pub mod injected;
 pub mod rate;
 pub mod replay;
+pub mod run_junit;
 pub mod scenarios;
 pub mod sim;
 pub mod sim_cmd;

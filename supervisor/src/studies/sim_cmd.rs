@@ -37,6 +37,8 @@ pub struct SimArgs {
     pub json: bool,
     #[command(flatten)]
     pub rate: super::rate::RateArg,
+    #[command(flatten)]
+    pub junit: crate::outputs::junit::JunitArg,
 }
 
 /// The report of a run (every mode writes these keys).
@@ -78,6 +80,7 @@ pub const REVISION: &str = env!("EHA_REVISION");
 /// `eha sim`.
 pub fn run(args: &SimArgs) -> CliResult {
     let mut l = load_at(args.scenario.as_deref(), args.rate.period_ns()?)?;
+    let junit = args.junit.claim()?;
     let dir = create_run_dir(args.out.as_deref(), &l.scenario.name)?;
     let opts = SimOptions {
         decimate: args.decimate,
@@ -89,6 +92,9 @@ pub fn run(args: &SimArgs) -> CliResult {
     let run = run_in_process(&mut l, &opts)?;
     let report = build_report(&l, &run, "in-process")?;
     write_run_dir(&dir, &l, &run.timing, &report, &run)?;
+    if let Some(j) = &junit {
+        j.write(&super::run_junit::run_junit("eha sim", &report, &dir))?;
+    }
     finish(&dir, &report, args.json)
 }
 

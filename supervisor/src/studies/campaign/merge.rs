@@ -23,11 +23,14 @@ pub struct MergeArgs {
     /// Print the account as one JSON object.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub junit: crate::outputs::junit::JunitArg,
 }
 
 /// `eha campaign merge`.
 pub fn run(a: &MergeArgs) -> CliResult {
     let fail_on = a.fail_on.parse()?;
+    let junit = a.junit.claim()?;
     let mut infos: Vec<ShardInfo> = Vec::new();
     for d in &a.dirs {
         infos.push(read_shard(d)?);
@@ -96,5 +99,14 @@ pub fn run(a: &MergeArgs) -> CliResult {
     };
     super::results::write_shard(&dir.join("shard.json"), &info)?;
     let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
-    super::finish(&dir, &info, &rows, wall, None, &fail_on, a.json)
+    super::finish(
+        &dir,
+        &info,
+        &rows,
+        wall,
+        None,
+        &fail_on,
+        junit.as_ref(),
+        a.json,
+    )
 }

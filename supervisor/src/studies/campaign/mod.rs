@@ -10,8 +10,10 @@
 //! - [`results`]: results.csv / results.json / shard.json.
 //! - [`summary`]: summary.md and the plots.
 //! - [`merge`]: shards back into the unsharded result.
+//! - [`junit`]: the JUnit XML of the rows (`--junit FILE`).
 //! - [`throughput`]: entries per second and peak memory of a run.
 
+pub mod junit;
 pub mod merge;
 pub mod results;
 pub mod run;
@@ -82,6 +84,8 @@ pub struct RunArgs {
     pub json: bool,
     #[command(flatten)]
     pub rate: crate::studies::rate::RateArg,
+    #[command(flatten)]
+    pub junit: crate::outputs::junit::JunitArg,
 }
 
 /// `--fail-on`, shared by `run` and `merge`.
@@ -193,6 +197,7 @@ fn run_campaign(a: &RunArgs) -> CliResult {
     };
     let shard = a.shard.as_deref().map(spec::Shard::parse).transpose()?;
     let fail_on = a.fail_on.parse()?;
+    let junit = a.junit.claim()?;
     if let Some(m) = &a.mode {
         if spec::Mode::parse(m).is_none() {
             return Err(CliError::invalid(format!(
@@ -280,13 +285,24 @@ fn run_campaign(a: &RunArgs) -> CliResult {
         rss_before,
         c.mode != spec::Mode::InProcess,
     );
-    finish(&dir, &info, &rows, wall, Some(&tp), &fail_on, a.json)
+    finish(
+        &dir,
+        &info,
+        &rows,
+        wall,
+        Some(&tp),
+        &fail_on,
+        junit.as_ref(),
+        a.json,
+    )
 }
 
-/// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry
-/// could not run (`error` rows) or a `--fail-on` condition is hit (each named, with its entries), else 0
-/// (without `--fail-on`, outcomes are the campaign's data, not its exit code). `throughput`: the run's
-/// speed and memory (none for a merge).
+/// Writes the results, the summary and the JUnit file (`junit`, when asked for), prints a short account,
+/// returns the exit code: 1 when some entry could not run (`error` rows) or a `--fail-on` condition is hit
+/// (each named, with its entries), else 0 (without `--fail-on`, outcomes are the campaign's data, not its
+/// exit code; the JUnit file does not change it). `throughput`: the run's speed and memory (none for a
+/// merge).
+#[allow(clippy::too_many_arguments)]
 pub fn finish(
     dir: &std::path::Path,
     info: &results::ShardInfo,
@@ -294,11 +310,15 @@ pub fn finish(
     wall_s: f64,
     throughput: Option<&throughput::Throughput>,
     fail_on: &[FailOn],
+    junit: Option<&crate::outputs::junit::JunitFile>,
     json: bool,
 ) -> CliResult {
     results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
     results::write_json(&dir.join("results.json"), info, rows, throughput)?;
     summary::write_summary(dir, info, rows, throughput)?;
+    if let Some(j) = junit {
+        j.write(&junit::campaign_junit(info, rows, dir, wall_s))?;
+    }
     let t = summary::totals(rows);
     let hits = fail_on_hits(rows, fail_on);
     let code = if t[6] > 0 || !hits.is_empty() {
