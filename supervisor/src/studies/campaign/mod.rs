@@ -11,8 +11,10 @@
 //! - [`summary`]: summary.md and the plots.
 //! - [`merge`]: shards back into the unsharded result.
 //! - [`resume`]: `--resume`, a run started again into its own directory (a requeued batch task).
+//! - [`junit`]: the JUnit XML of the rows (`--junit FILE`).
 //! - [`throughput`]: entries per second and peak memory of a run.
 
+pub mod junit;
 pub mod merge;
 pub mod results;
 pub mod resume;
@@ -94,6 +96,8 @@ pub struct RunArgs {
     pub quiet: bool,
     #[command(flatten)]
     pub rate: crate::studies::rate::RateArg,
+    #[command(flatten)]
+    pub junit: crate::outputs::junit::JunitArg,
 }
 
 /// `--fail-on`, shared by `run` and `merge`.
@@ -205,6 +209,7 @@ fn run_campaign(a: &RunArgs) -> CliResult {
     };
     let shard = a.shard.as_deref().map(spec::Shard::parse).transpose()?;
     let fail_on = a.fail_on.parse()?;
+    let junit = a.junit.claim(a.out.as_deref())?;
     if let Some(m) = &a.mode {
         if spec::Mode::parse(m).is_none() {
             return Err(CliError::invalid(format!(
@@ -285,9 +290,13 @@ fn run_campaign(a: &RunArgs) -> CliResult {
     if a.resume && todo.is_empty() {
         let rows: Vec<run::Row> = earlier.done.into_values().collect();
         let hits = fail_on_hits(&rows, &fail_on);
+        if let Some(j) = &junit {
+            let wall: f64 = rows.iter().map(|r| r.wall_s).sum();
+            j.write(&junit::campaign_junit(&info, &rows, &dir, wall))?;
+        }
         if !a.json {
             println!(
-                "{}: every entry of this directory had finished ({}): nothing to run, nothing rewritten",
+                "{}: every entry of this directory had finished ({}): nothing to run, nothing in it rewritten",
                 dir.display(),
                 rows.len()
             );
@@ -337,17 +346,28 @@ fn run_campaign(a: &RunArgs) -> CliResult {
     );
     rows.extend(earlier.done.into_values());
     rows.sort_by_key(|r| r.entry_id);
-    let code = finish(&dir, &info, &rows, wall, Some(&tp), &fail_on, a.json)?;
+    let code = finish(
+        &dir,
+        &info,
+        &rows,
+        wall,
+        Some(&tp),
+        &fail_on,
+        junit.as_ref(),
+        a.json,
+    )?;
     // results.csv now holds every row: the journal has served.
     drop(journal);
     let _ = std::fs::remove_file(dir.join(resume::JOURNAL));
     Ok(code)
 }
 
-/// Writes the results and the summary, prints a short account, returns the exit code: 1 when some entry
-/// could not run (`error` rows) or a `--fail-on` condition is hit (each named, with its entries), else 0
-/// (without `--fail-on`, outcomes are the campaign's data, not its exit code). `throughput`: the run's
-/// speed and memory (none for a merge).
+/// Writes the results, the summary and the JUnit file (`junit`, when asked for), prints a short account,
+/// returns the exit code: 1 when some entry could not run (`error` rows) or a `--fail-on` condition is hit
+/// (each named, with its entries), else 0 (without `--fail-on`, outcomes are the campaign's data, not its
+/// exit code; the JUnit file does not change it). `throughput`: the run's speed and memory (none for a
+/// merge).
+#[allow(clippy::too_many_arguments)]
 pub fn finish(
     dir: &std::path::Path,
     info: &results::ShardInfo,
@@ -355,11 +375,15 @@ pub fn finish(
     wall_s: f64,
     throughput: Option<&throughput::Throughput>,
     fail_on: &[FailOn],
+    junit: Option<&crate::outputs::junit::JunitFile>,
     json: bool,
 ) -> CliResult {
     results::write_csv(&dir.join("results.csv"), &info.param_paths, rows)?;
     results::write_json(&dir.join("results.json"), info, rows, throughput)?;
     summary::write_summary(dir, info, rows, throughput)?;
+    if let Some(j) = junit {
+        j.write(&junit::campaign_junit(info, rows, dir, wall_s))?;
+    }
     let t = summary::totals(rows);
     let hits = fail_on_hits(rows, fail_on);
     let code = if t[6] > 0 || !hits.is_empty() {
