@@ -238,6 +238,19 @@ fn a_passing_sim_has_one_passing_testcase_per_check() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
     assert!(!rep["files"].to_string().contains("junit"));
+    // The file may also go in the run's own --out directory, which the run creates.
+    let run2 = tmp.path().join("run2");
+    let inside = run2.join("junit.xml");
+    let r = eha(&[
+        "sim",
+        "paper-case",
+        "--out",
+        s(&run2),
+        "--junit",
+        s(&inside),
+    ]);
+    assert_eq!(r.status.code(), Some(0), "{}\n{}", r.stdout, r.stderr);
+    assert_eq!(read_junit(&inside).tests, checks.len());
 }
 
 #[test]
