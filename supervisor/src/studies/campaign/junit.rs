@@ -215,32 +215,12 @@ mod tests {
 
     fn row(id: usize, fault: &str, outcome: &str, expectation: &str) -> Row {
         Row {
-            entry_id: id,
-            fault: fault.into(),
             magnitude: (fault != "none").then_some(2.0),
             t_inject_s: (fault != "none").then_some(0.6),
-            duration_s: None,
             params: vec![("flight.airspeed_kmh".into(), 512.5)],
-            seed: 1,
-            outcome: outcome.into(),
-            expected_outcomes: "detected|tolerated".into(),
-            expectation: expectation.into(),
-            layer: None,
-            reason: None,
-            fault_tick: None,
-            trip_tick: None,
-            detection_latency_ticks: None,
-            detection_latency_ms: None,
-            attribution: None,
-            trips: 0,
-            max_error_after_fault_deg: None,
-            max_hold_error_deg: None,
-            max_chamber_pressure_bar: None,
-            final_surface_angle_deg: None,
             trace_blake3: "h".into(),
-            run_dir: String::new(),
-            error: String::new(),
             wall_s: 0.5,
+            ..Row::for_tests(id, fault, outcome, expectation)
         }
     }
 

@@ -508,32 +508,8 @@ mod tests {
     #[test]
     fn fail_on_names_the_entries_hit() {
         let row = |id: usize, outcome: &str, expectation: &str| run::Row {
-            entry_id: id,
-            fault: "gust".into(),
-            magnitude: None,
-            t_inject_s: None,
-            duration_s: None,
-            params: Vec::new(),
-            seed: 1,
-            outcome: outcome.into(),
             expected_outcomes: "detected".into(),
-            expectation: expectation.into(),
-            layer: None,
-            reason: None,
-            fault_tick: None,
-            trip_tick: None,
-            detection_latency_ticks: None,
-            detection_latency_ms: None,
-            attribution: None,
-            trips: 0,
-            max_error_after_fault_deg: None,
-            max_hold_error_deg: None,
-            max_chamber_pressure_bar: None,
-            final_surface_angle_deg: None,
-            trace_blake3: String::new(),
-            run_dir: String::new(),
-            error: String::new(),
-            wall_s: 0.0,
+            ..run::Row::for_tests(id, "gust", outcome, expectation)
         };
         let rows = [
             row(0, "detected", "met"),

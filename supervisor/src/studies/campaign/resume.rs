@@ -130,32 +130,16 @@ mod tests {
 
     fn row(id: usize, outcome: &str) -> Row {
         Row {
-            entry_id: id,
-            fault: "gust".into(),
             magnitude: Some(1.0),
             t_inject_s: Some(0.1),
-            duration_s: None,
-            params: Vec::new(),
             seed: 7,
-            outcome: outcome.into(),
-            expected_outcomes: "detected|tolerated".into(),
-            expectation: "met".into(),
-            layer: None,
-            reason: None,
             fault_tick: Some(1000),
-            trip_tick: None,
-            detection_latency_ticks: None,
-            detection_latency_ms: None,
-            attribution: None,
-            trips: 0,
             max_error_after_fault_deg: Some(0.1),
-            max_hold_error_deg: None,
             max_chamber_pressure_bar: Some(50.0),
             final_surface_angle_deg: Some(8.0),
             trace_blake3: "ff".into(),
-            run_dir: String::new(),
-            error: String::new(),
             wall_s: 0.25,
+            ..Row::for_tests(id, "gust", outcome, "met")
         }
     }
 

@@ -86,6 +86,51 @@ impl Row {
     }
 }
 
+impl Row {
+    /// A row of entry `id` with this fault, outcome and expectation, every other field empty (no fault
+    /// details, no parameters, seed 0, nothing measured).
+    fn empty(id: usize, fault: String, outcome: &str, expectation: &str) -> Row {
+        Row {
+            entry_id: id,
+            fault,
+            magnitude: None,
+            t_inject_s: None,
+            duration_s: None,
+            params: Vec::new(),
+            seed: 0,
+            outcome: outcome.into(),
+            expected_outcomes: String::new(),
+            expectation: expectation.into(),
+            layer: None,
+            reason: None,
+            fault_tick: None,
+            trip_tick: None,
+            detection_latency_ticks: None,
+            detection_latency_ms: None,
+            attribution: None,
+            trips: 0,
+            max_error_after_fault_deg: None,
+            max_hold_error_deg: None,
+            max_chamber_pressure_bar: None,
+            final_surface_angle_deg: None,
+            trace_blake3: String::new(),
+            run_dir: String::new(),
+            error: String::new(),
+            wall_s: 0.0,
+        }
+    }
+
+    /// [`Row::empty`] with seed 1 and the default expectation `detected|tolerated`: for tests.
+    #[cfg(test)]
+    pub fn for_tests(id: usize, fault: &str, outcome: &str, expectation: &str) -> Row {
+        Row {
+            seed: 1,
+            expected_outcomes: "detected|tolerated".into(),
+            ..Row::empty(id, fault.into(), outcome, expectation)
+        }
+    }
+}
+
 fn params_as_map<S: serde::Serializer>(p: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
     use serde::ser::SerializeMap;
     let mut m = s.serialize_map(Some(p.len()))?;
@@ -324,35 +369,21 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
 
 fn base_row(e: &Entry, run_dir: String) -> Row {
     Row {
-        entry_id: e.id,
-        fault: e
-            .fault
-            .as_ref()
-            .map_or("none".to_string(), |f| f.kind.clone()),
         magnitude: e.fault.as_ref().map(|f| f.magnitude),
         t_inject_s: e.fault.as_ref().map(|f| f.t_s),
         duration_s: e.fault.as_ref().and_then(|f| f.duration_s),
         params: e.params.clone(),
         seed: e.seed,
-        outcome: "error".into(),
         expected_outcomes: e.expect.join("|"),
-        expectation: "unknown".into(),
-        layer: None,
-        reason: None,
-        fault_tick: None,
-        trip_tick: None,
-        detection_latency_ticks: None,
-        detection_latency_ms: None,
-        attribution: None,
-        trips: 0,
-        max_error_after_fault_deg: None,
-        max_hold_error_deg: None,
-        max_chamber_pressure_bar: None,
-        final_surface_angle_deg: None,
-        trace_blake3: String::new(),
         run_dir,
-        error: String::new(),
-        wall_s: 0.0,
+        ..Row::empty(
+            e.id,
+            e.fault
+                .as_ref()
+                .map_or("none".to_string(), |f| f.kind.clone()),
+            "error",
+            "unknown",
+        )
     }
 }
 
