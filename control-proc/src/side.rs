@@ -209,6 +209,11 @@ impl ControlSide {
     }
 
     /// The scenario's interlock policy.
+    /// LEAD-STUB: replaced by the monitors branch.
+    pub fn monitors_off(self) -> ControlSide {
+        self
+    }
+
     pub fn policy(&self) -> &InterlockPolicy {
         &self.scenario.interlock
     }

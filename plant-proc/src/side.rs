@@ -385,6 +385,11 @@ impl PlantSide {
         self
     }
     /// The run's process-fault plan (the plant drops its samples where it says so).
+    /// LEAD-STUB: replaced by the hangs branch.
+    pub fn interlock_off(self) -> PlantSide {
+        self
+    }
+
     pub fn plan(&self) -> &ProcessFaultPlan {
         &self.interlock.plan
     }

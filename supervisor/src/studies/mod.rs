@@ -1,8 +1,9 @@
 //! Studies: scenarios (loading, validation, the built-in catalogue), the in-process simulation (`eha sim`),
-//! its evaluation and interlock trips, injected and process faults, `eha replay`, a run's JUnit XML, and
+//! its evaluation and interlock trips, the detectability of a fault (monitors off), injected and process faults, `eha replay`, a run's JUnit XML, and
 //! campaigns.
 
 pub mod campaign;
+pub mod detectability;
 pub mod evaluate;
 pub mod fault_scenarios;
 pub mod injected;

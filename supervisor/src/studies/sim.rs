@@ -173,6 +173,18 @@ impl InProcess {
         })
     }
 
+    /// The same run with every detecting layer off (docs/FAULTS.md, "Coverage"): the controller's monitors
+    /// only report, the plant's command watchdog and supervisor watch never latch, and the supervisor twin
+    /// trips nothing. What a fault then does to the physics is what it would do undetected.
+    pub fn monitors_off(self) -> InProcess {
+        InProcess {
+            plant: self.plant.interlock_off(),
+            ctrl: self.ctrl.monitors_off(),
+            supervisor: Vec::new(),
+            ..self
+        }
+    }
+
     /// One tick: y_k, u_k = C(y_k), the plant advances over [t_k, t_{k+1}) with the newest command it has
     /// (u_{k-1} unless a fault's twin says otherwise); `row` gets tick k.
     #[inline]

@@ -104,8 +104,9 @@ pub struct RunArgs {
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct FailOnArgs {
     /// Exit 1 when some entry is `missed` (a fault entry with no trip whose error exceeded the tolerated
-    /// bound) or `unexpected` (an entry whose expectation is `not_met`: its outcome is not one it
-    /// expects). Repeatable or a comma list (--fail-on missed,unexpected). Without it the exit is 0 whatever
+    /// bound), `undetected` (a detectable fault entry, by the monitors-off run, that was not detected) or
+    /// `unexpected` (an entry whose expectation is `not_met`: its outcome is not one it expects).
+    /// Repeatable or a comma list (--fail-on missed,undetected,unexpected). Without it the exit is 0 whatever
     /// the outcomes, 1 only when an entry could not run.
     #[arg(long = "fail-on", value_name = "WHAT", value_delimiter = ',')]
     pub fail_on: Vec<String>,
@@ -116,12 +117,14 @@ pub struct FailOnArgs {
 pub enum FailOn {
     /// Some entry's outcome is `missed`.
     Missed,
+    /// Some detectable entry is not `detected`.
+    Undetected,
     /// Some entry's expectation is `not_met`.
     Unexpected,
 }
 
 /// The values `--fail-on` takes.
-pub const FAIL_ON_VALUES: &str = "missed, unexpected";
+pub const FAIL_ON_VALUES: &str = "missed, undetected, unexpected";
 
 impl FailOnArgs {
     /// The conditions, once each, in the order given; an unknown one is a one-line error (exit 2).
@@ -130,6 +133,7 @@ impl FailOnArgs {
         for v in &self.fail_on {
             let c = match v.trim() {
                 "missed" => FailOn::Missed,
+                "undetected" => FailOn::Undetected,
                 "unexpected" => FailOn::Unexpected,
                 other => {
                     return Err(CliError::invalid(format!(
@@ -153,6 +157,9 @@ pub fn fail_on_hits(rows: &[run::Row], fail_on: &[FailOn]) -> Vec<(&'static str,
         .map(|c| {
             let (name, hit): (&str, fn(&run::Row) -> bool) = match c {
                 FailOn::Missed => ("missed", |r| r.outcome == "missed"),
+                FailOn::Undetected => ("undetected", |r| {
+                    r.detectable == Some(true) && r.outcome != "detected"
+                }),
                 FailOn::Unexpected => ("unexpected", |r| r.expectation == "not_met"),
             };
             (
@@ -393,7 +400,7 @@ pub fn finish(
     };
     if json {
         let e = summary::expectation_totals(rows);
-        let (detected, detectable) = summary::coverage(rows);
+        let c = summary::coverage(rows);
         let outcomes: serde_json::Map<String, serde_json::Value> = run::OUTCOMES
             .iter()
             .zip(t)
@@ -408,9 +415,11 @@ pub fn finish(
             "outcomes": outcomes,
             "expectation": { "met": e[0], "not_met": e[1], "unknown": e[2] },
             "coverage": {
-                "detected": detected,
-                "detectable": detectable,
-                "pct": (detectable > 0).then(|| 100.0 * detected as f64 / detectable as f64),
+                "detected": c.detected_detectable,
+                "detectable": c.detectable,
+                "missed_detectable": c.missed_detectable,
+                "detected_not_detectable": c.detected_not_detectable,
+                "pct": c.pct(),
             },
             "fail_on": hits.iter().map(|(n, ids)| serde_json::json!({ "condition": n, "ids": ids })).collect::<Vec<_>>(),
             "dir": dir.display().to_string(),
@@ -434,7 +443,7 @@ pub fn finish(
         counts.join(", ")
     );
     let e = summary::expectation_totals(rows);
-    let (detected, detectable) = summary::coverage(rows);
+    let c = summary::coverage(rows);
     println!(
         "  expectation: met {}, not met {}{}; coverage: {}",
         e[0],
@@ -444,7 +453,7 @@ pub fn finish(
         } else {
             String::new()
         },
-        summary::coverage_text(detected, detectable)
+        summary::coverage_text(&c)
     );
     if let Some(tp) = throughput {
         println!("  {}", summary::throughput_text(tp));

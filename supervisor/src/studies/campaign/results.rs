@@ -56,7 +56,7 @@ impl ShardInfo {
 
 /// The fixed columns before the parameters, and after them.
 const LEAD: [&str; 5] = ["entry_id", "fault", "magnitude", "t_inject_s", "duration_s"];
-const TAIL: [&str; 20] = [
+const TAIL: [&str; 22] = [
     "seed",
     "outcome",
     "expectation",
@@ -70,6 +70,8 @@ const TAIL: [&str; 20] = [
     "attribution",
     "trips",
     "max_error_after_fault_deg",
+    "surface_error_monitors_off_deg",
+    "detectable",
     "max_hold_error_deg",
     "max_chamber_pressure_bar",
     "final_surface_angle_deg",
@@ -122,6 +124,8 @@ fn record(r: &Row) -> Vec<String> {
         s(&r.attribution),
         r.trips.to_string(),
         f(r.max_error_after_fault_deg),
+        f(r.surface_error_monitors_off_deg),
+        r.detectable.map_or(String::new(), |d| d.to_string()),
         f(r.max_hold_error_deg),
         f(r.max_chamber_pressure_bar),
         f(r.final_surface_angle_deg),
@@ -267,19 +271,27 @@ fn read_rows<R: std::io::Read>(
             attribution: os(t + 10),
             trips: ou(t + 11)?.unwrap_or(0) as usize,
             max_error_after_fault_deg: of(t + 12)?,
-            max_hold_error_deg: of(t + 13)?,
-            max_chamber_pressure_bar: of(t + 14)?,
-            final_surface_angle_deg: of(t + 15)?,
-            trace_blake3: col(t + 16).to_string(),
-            run_dir: col(t + 17).to_string(),
-            error: col(t + 18).to_string(),
-            wall_s: of(t + 19)?.unwrap_or(0.0),
+            surface_error_monitors_off_deg: of(t + 13)?,
+            detectable: match col(t + 14) {
+                "" => None,
+                "true" => Some(true),
+                "false" => Some(false),
+                _ => return Err(bad("detectable")),
+            },
+            max_hold_error_deg: of(t + 15)?,
+            max_chamber_pressure_bar: of(t + 16)?,
+            final_surface_angle_deg: of(t + 17)?,
+            trace_blake3: col(t + 18).to_string(),
+            run_dir: col(t + 19).to_string(),
+            error: col(t + 20).to_string(),
+            wall_s: of(t + 21)?.unwrap_or(0.0),
         });
     }
     Ok(rows)
 }
 
-/// Writes `results.json`: the metadata, the throughput (null for a merge) and the rows.
+/// Writes `results.json`: the metadata, the throughput (null for a merge), the summary (totals,
+/// coverage and the fault x magnitude matrix, from the rows) and the rows.
 pub fn write_json(
     path: &Path,
     info: &ShardInfo,
@@ -289,6 +301,7 @@ pub fn write_json(
     let v = serde_json::json!({
         "campaign": info,
         "throughput": throughput,
+        "summary": super::summary::summary_data(rows),
         "rows": rows,
     });
     let text = serde_json::to_string_pretty(&v).map_err(|e| CliError::infra(e.to_string()))?;
@@ -361,6 +374,8 @@ mod tests {
             attribution: Some("process_failure".into()),
             trips: 2,
             max_error_after_fault_deg: Some(0.123),
+            surface_error_monitors_off_deg: Some(0.9),
+            detectable: Some(true),
             max_hold_error_deg: None,
             max_chamber_pressure_bar: Some(51.2),
             final_surface_angle_deg: Some(7.9),

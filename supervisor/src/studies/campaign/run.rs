@@ -15,6 +15,7 @@ use super::spec::{Entry, Mode};
 use crate::error::CliError;
 use crate::outputs::progress::{Progress, Shown, Tally, Task};
 use crate::outputs::trace::{read_trace_csv, TraceData};
+use crate::studies::detectability::detectability;
 use crate::studies::evaluate::controlled_deg;
 use crate::studies::scenarios::Loaded;
 use crate::studies::sim::{resolve_timing, run_in_process, SimOptions};
@@ -65,6 +66,13 @@ pub struct Row {
     pub trips: usize,
     /// Max |controlled - set point| from the injection to the end, deg (null without a fault).
     pub max_error_after_fault_deg: Option<f64>,
+    /// With every monitor off (in process): max |surface angle - the surface angle of the same scenario
+    /// without its fault| from the injection to the end, deg (null without a fault, or when the plant
+    /// diverged with monitors off). See [`crate::studies::detectability`].
+    pub surface_error_monitors_off_deg: Option<f64>,
+    /// The fault is detectable: with every monitor off it drives the surface error above the tolerated
+    /// bound (or the plant diverges) within the run. Null without a fault, or when the entry did not run.
+    pub detectable: Option<bool>,
     /// Max |error| over every set-point segment's last 50 ms, deg.
     pub max_hold_error_deg: Option<f64>,
     /// Max of both chamber pressures over the run, bar (absolute).
@@ -110,6 +118,8 @@ impl Row {
             attribution: None,
             trips: 0,
             max_error_after_fault_deg: None,
+            surface_error_monitors_off_deg: None,
+            detectable: None,
             max_hold_error_deg: None,
             max_chamber_pressure_bar: None,
             final_surface_angle_deg: None,
@@ -312,9 +322,38 @@ fn run_in_process_entry(
     });
     let run_dir = dir.map(|_| entry_dir_name(e.id)).unwrap_or_default();
     Ok(match outcome {
-        Ok((report, data)) => row_of(e, &l, &report, &data, plan, run_dir),
+        Ok((report, data)) => {
+            let mut r = row_of(e, &l, &report, &data, plan, run_dir);
+            let own = data.column("elevator_angle_deg").filter(|_| r.trips == 0);
+            judge_detectability(&mut r, e, plan, own);
+            r
+        }
         Err(err) => error_row(e, run_dir, &err.to_string()),
     })
+}
+
+/// Sets `r`'s detectability (a fault entry that ran): with every monitor off, in process, whatever mode
+/// the entry ran in ([`crate::studies::detectability`]). `own`: the entry's surface angles when its run
+/// (in process) tripped nothing, so it was the monitors-off run.
+fn judge_detectability(r: &mut Row, e: &Entry, plan: &RunPlan<'_>, own: Option<&[f64]>) {
+    let Some(f) = e.fault.as_ref() else { return };
+    if r.outcome == "error" {
+        return;
+    }
+    let mut l = e.loaded.clone();
+    let judged = resolve_timing(&mut l).and_then(|t| {
+        let inject = rt_core::contract::scenario::tick_of(f.t_s, t.period_ns);
+        detectability(&e.loaded, inject, own, plan.tolerated_error_max_deg)
+    });
+    match judged {
+        Ok(d) => {
+            r.surface_error_monitors_off_deg = d.surface_error_deg;
+            r.detectable = Some(d.detectable);
+        }
+        Err(err) => {
+            r.error = format!("detectability (monitors off): {err}").replace(['\n', '\r'], " ");
+        }
+    }
 }
 
 fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
@@ -362,7 +401,11 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
         .and_then(|t| serde_json::from_str::<Value>(&t).map_err(|err| err.to_string()));
     let data = read_trace_csv(&dir.join("trace.csv")).map_err(|err| err.to_string());
     Ok(match (report, data) {
-        (Ok(r), Ok(d)) => row_of(e, &e.loaded, &r, &d, plan, name),
+        (Ok(r), Ok(d)) => {
+            let mut row = row_of(e, &e.loaded, &r, &d, plan, name);
+            judge_detectability(&mut row, e, plan, None);
+            row
+        }
         (Err(err), _) | (_, Err(err)) => error_row(e, name, &format!("run directory: {err}")),
     })
 }

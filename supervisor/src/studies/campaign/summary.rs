@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use plotters::prelude::*;
+use serde::Serialize;
 
 use super::results::ShardInfo;
 use super::run::{Row, OUTCOMES};
@@ -50,7 +51,7 @@ fn pct<T: Copy + Default>(sorted: &[T], p: f64) -> T {
 pub const EXPECTATIONS: [&str; 3] = ["met", "not_met", "unknown"];
 
 /// Entries per expectation: met, not met, unknown (error entries).
-pub fn expectation_totals(rows: &[Row]) -> [usize; 3] {
+pub fn expectation_totals<'a>(rows: impl IntoIterator<Item = &'a Row>) -> [usize; 3] {
     let mut t = [0; 3];
     for r in rows {
         t[EXPECTATIONS
@@ -61,25 +62,62 @@ pub fn expectation_totals(rows: &[Row]) -> [usize; 3] {
     t
 }
 
-/// Detection coverage: (detected, detectable) over the fault entries. Detectable: the fault showed, by a
-/// trip at or after its injection (`detected`) or by taking the controlled variable past the tolerated
-/// bound without one (`missed`); a `tolerated` fault needed no detection, a `false_trip` detected nothing,
-/// an `error` entry did not run.
-pub fn coverage(rows: &[Row]) -> (usize, usize) {
-    let detected = rows.iter().filter(|r| r.outcome == "detected").count();
-    let missed = rows.iter().filter(|r| r.outcome == "missed").count();
-    (detected, detected + missed)
+/// Detection coverage over the fault entries. Detectable is defined without the monitors
+/// ([`crate::studies::detectability`]): with every monitor off, the fault drives the surface error above
+/// the tolerated bound within the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Coverage {
+    /// Detectable entries whose outcome is `detected`.
+    pub detected_detectable: usize,
+    pub detectable: usize,
+    /// Detectable entries not detected (tolerated by the controlled variable, missed, or tripped before
+    /// the injection): what a monitor failed to see.
+    pub missed_detectable: usize,
+    /// Entries detected although not detectable: a precautionary detection (a process fault the physics
+    /// does not show, or a fault caught before it did harm).
+    pub detected_not_detectable: usize,
+    /// Fault entries without a detectability verdict (they did not run).
+    pub unjudged: usize,
+}
+
+impl Coverage {
+    /// Detected of the detectable, %; None without a detectable entry.
+    pub fn pct(&self) -> Option<f64> {
+        (self.detectable > 0)
+            .then(|| 100.0 * self.detected_detectable as f64 / self.detectable as f64)
+    }
+}
+
+/// The coverage of `rows` (entries without a fault are not counted).
+pub fn coverage<'a>(rows: impl IntoIterator<Item = &'a Row>) -> Coverage {
+    let mut c = Coverage::default();
+    for r in rows.into_iter().filter(|r| r.fault != "none") {
+        let detected = r.outcome == "detected";
+        match r.detectable {
+            Some(true) if detected => {
+                c.detectable += 1;
+                c.detected_detectable += 1;
+            }
+            Some(true) => {
+                c.detectable += 1;
+                c.missed_detectable += 1;
+            }
+            Some(false) if detected => c.detected_not_detectable += 1,
+            Some(false) => {}
+            None => c.unjudged += 1,
+        }
+    }
+    c
 }
 
 /// `17 of 19 detectable fault entries detected (89.5 %)`.
-pub fn coverage_text(detected: usize, detectable: usize) -> String {
-    if detectable == 0 {
-        "no detectable fault entry (none detected, none missed)".to_string()
-    } else {
-        format!(
-            "{detected} of {detectable} detectable fault entries detected ({:.1} %)",
-            100.0 * detected as f64 / detectable as f64
-        )
+pub fn coverage_text(c: &Coverage) -> String {
+    match c.pct() {
+        None => "no detectable fault entry".to_string(),
+        Some(p) => format!(
+            "{} of {} detectable fault entries detected ({p:.1} %)",
+            c.detected_detectable, c.detectable
+        ),
     }
 }
 
@@ -101,22 +139,83 @@ fn kinds(rows: &[Row]) -> Vec<String> {
     out
 }
 
-/// (fault, magnitude label) in order of first appearance, with counts per outcome.
-fn matrix(rows: &[Row]) -> Vec<((String, String), [usize; 7])> {
-    let mut out: Vec<((String, String), [usize; 7])> = Vec::new();
+/// One cell of the outcome matrix: a fault kind at one magnitude.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MatrixCell {
+    pub fault: String,
+    /// The magnitude as the tables print it (`-` without one).
+    pub magnitude: String,
+    pub entries: usize,
+    /// Entries per outcome.
+    pub outcomes: BTreeMap<&'static str, usize>,
+    /// The same counts in [`OUTCOMES`] order (for the tables and the plot).
+    #[serde(skip)]
+    pub counts: [usize; 7],
+    /// Entries per expectation (met, not_met, unknown).
+    pub expectation: BTreeMap<&'static str, usize>,
+    pub coverage: Coverage,
+    /// Detected of the detectable, % (null without a detectable entry).
+    pub coverage_pct: Option<f64>,
+}
+
+/// The matrix: (fault, magnitude) in order of first appearance, with counts per outcome.
+pub fn matrix(rows: &[Row]) -> Vec<MatrixCell> {
+    let mut keys: Vec<(String, String)> = Vec::new();
     for r in rows {
         let key = (r.fault.clone(), mag_label(r.magnitude));
-        let i = OUTCOMES.iter().position(|o| *o == r.outcome).unwrap_or(6);
-        match out.iter_mut().find(|(k, _)| *k == key) {
-            Some((_, c)) => c[i] += 1,
-            None => {
-                let mut c = [0; 7];
-                c[i] = 1;
-                out.push((key, c));
-            }
+        if !keys.contains(&key) {
+            keys.push(key);
         }
     }
-    out
+    keys.into_iter()
+        .map(|(fault, magnitude)| {
+            let of: Vec<&Row> = rows
+                .iter()
+                .filter(|r| r.fault == fault && mag_label(r.magnitude) == magnitude)
+                .collect();
+            let t = totals(of.iter().copied());
+            let e = expectation_totals(of.iter().copied());
+            let coverage = coverage(of.iter().copied());
+            MatrixCell {
+                entries: of.len(),
+                outcomes: OUTCOMES.iter().copied().zip(t).collect(),
+                counts: t,
+                expectation: EXPECTATIONS.iter().copied().zip(e).collect(),
+                coverage,
+                coverage_pct: coverage.pct(),
+                fault,
+                magnitude,
+            }
+        })
+        .collect()
+}
+
+/// What results.json's `summary` holds: the totals, the coverage and the matrix, from the rows alone.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SummaryData {
+    pub entries: usize,
+    pub outcomes: BTreeMap<&'static str, usize>,
+    pub expectation: BTreeMap<&'static str, usize>,
+    pub coverage: Coverage,
+    pub coverage_pct: Option<f64>,
+    pub matrix: Vec<MatrixCell>,
+}
+
+/// The summary of `rows`.
+pub fn summary_data(rows: &[Row]) -> SummaryData {
+    let coverage = coverage(rows);
+    SummaryData {
+        entries: rows.len(),
+        outcomes: OUTCOMES.iter().copied().zip(totals(rows)).collect(),
+        expectation: EXPECTATIONS
+            .iter()
+            .copied()
+            .zip(expectation_totals(rows))
+            .collect(),
+        coverage,
+        coverage_pct: coverage.pct(),
+        matrix: matrix(rows),
+    }
 }
 
 fn opt<T: ToString>(v: &Option<T>) -> String {
@@ -150,7 +249,7 @@ pub fn write_summary(
 }
 
 /// The totals per outcome, in [`OUTCOMES`] order.
-pub fn totals(rows: &[Row]) -> [usize; 7] {
+pub fn totals<'a>(rows: impl IntoIterator<Item = &'a Row>) -> [usize; 7] {
     let mut t = [0; 7];
     for r in rows {
         t[OUTCOMES.iter().position(|o| *o == r.outcome).unwrap_or(6)] += 1;
@@ -217,13 +316,21 @@ fn markdown(info: &ShardInfo, rows: &[Row], throughput: Option<&Throughput>) -> 
     }
     let _ = writeln!(m, "| revision | {} |\n", info.revision);
     let t = totals(rows);
-    let (detected, detectable) = coverage(rows);
+    let c = coverage(rows);
     let _ = writeln!(
         m,
-        "**Coverage: {}.** Detectable: `detected` + `missed` (the fault tripped the interlock at or after \
-         its injection, or took the controlled variable past the tolerated bound without a trip); \
-         `tolerated`, `false_trip` and `error` entries are not counted.\n",
-        coverage_text(detected, detectable)
+        "**Coverage: {}.** Detectable: with every monitor off (in process), the fault drives the surface \
+         more than the tolerated bound away from where the same scenario puts it without the fault \
+         (docs/FAULTS.md, \"Coverage\"). Detectable but not detected: **{}**. Detected but not detectable \
+         (precautionary): {}.{}\n",
+        coverage_text(&c),
+        c.missed_detectable,
+        c.detected_not_detectable,
+        if c.unjudged > 0 {
+            format!(" Fault entries without a verdict (they did not run): {}.", c.unjudged)
+        } else {
+            String::new()
+        }
     );
     let _ = writeln!(m, "## Outcomes\n");
     let _ = writeln!(m, "| outcome | entries |\n|---|---:|");
@@ -251,27 +358,44 @@ fn markdown(info: &ShardInfo, rows: &[Row], throughput: Option<&Throughput>) -> 
     }
     m.push('\n');
 
-    let _ = writeln!(m, "## Outcome matrix (fault kind x magnitude)\n");
+    let _ = writeln!(
+        m,
+        "## Outcome matrix (fault kind x magnitude)\n\nPer fault kind and magnitude: the entries per \
+         outcome, how many are detectable, their coverage (detected of the detectable) and how many met \
+         their declared expectation.\n"
+    );
     let _ = write!(m, "| fault | magnitude | entries |");
     for o in OUTCOMES {
         let _ = write!(m, " {o} |");
     }
-    let _ = write!(m, "\n|---|---:|---:|");
+    let _ = write!(
+        m,
+        " detectable | coverage | met | not met |\n|---|---:|---:|"
+    );
     for _ in OUTCOMES {
         let _ = write!(m, "---:|");
     }
+    let _ = write!(m, "---:|---:|---:|---:|");
     m.push('\n');
-    for ((fault, mag), c) in matrix(rows) {
-        let n: usize = c.iter().sum();
-        let _ = write!(m, "| {fault} | {mag} | {n} |");
-        for x in c {
-            let _ = write!(
-                m,
-                " {} |",
-                if x == 0 { String::new() } else { x.to_string() }
-            );
+    let blank = |x: usize| if x == 0 { String::new() } else { x.to_string() };
+    for cell in matrix(rows) {
+        let _ = write!(
+            m,
+            "| {} | {} | {} |",
+            cell.fault, cell.magnitude, cell.entries
+        );
+        for x in cell.counts {
+            let _ = write!(m, " {} |", blank(x));
         }
-        m.push('\n');
+        let _ = writeln!(
+            m,
+            " {} | {} | {} | {} |",
+            blank(cell.coverage.detectable),
+            cell.coverage_pct
+                .map_or("-".to_string(), |p| format!("{p:.0} %")),
+            blank(cell.expectation.get("met").copied().unwrap_or(0)),
+            blank(cell.expectation.get("not_met").copied().unwrap_or(0)),
+        );
     }
 
     let _ = writeln!(
@@ -392,26 +516,34 @@ fn markdown(info: &ShardInfo, rows: &[Row], throughput: Option<&Throughput>) -> 
 
     let bad: Vec<&Row> = rows
         .iter()
-        .filter(|r| matches!(r.outcome.as_str(), "missed" | "failed" | "error"))
+        .filter(|r| {
+            matches!(r.outcome.as_str(), "missed" | "failed" | "error")
+                || (r.detectable == Some(true) && r.outcome != "detected")
+        })
         .collect();
-    let _ = writeln!(m, "\n## Missed, failed and errors\n");
+    let _ = writeln!(
+        m,
+        "\n## Missed, detectable and not detected, failed and errors\n"
+    );
     if bad.is_empty() {
         let _ = writeln!(m, "None.");
     } else {
         let _ = writeln!(
             m,
-            "| entry | fault | magnitude | t_inject_s | outcome | max error after fault (deg) | max hold error (deg) | max chamber pressure (bar) | final surface (deg) | error |\n|---:|---|---:|---:|---|---:|---:|---:|---:|---|"
+            "| entry | fault | magnitude | t_inject_s | outcome | detectable | max error after fault (deg) | surface error, monitors off (deg) | max hold error (deg) | max chamber pressure (bar) | final surface (deg) | error |\n|---:|---|---:|---:|---|---|---:|---:|---:|---:|---:|---|"
         );
         for r in bad {
             let _ = writeln!(
                 m,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.entry_id,
                 r.fault,
                 mag_label(r.magnitude),
                 opt(&r.t_inject_s),
                 r.outcome,
+                opt(&r.detectable),
                 num(r.max_error_after_fault_deg, 3),
+                num(r.surface_error_monitors_off_deg, 3),
                 num(r.max_hold_error_deg, 3),
                 num(r.max_chamber_pressure_bar, 1),
                 num(r.final_surface_angle_deg, 2),
@@ -434,9 +566,13 @@ fn markdown(info: &ShardInfo, rows: &[Row], throughput: Option<&Throughput>) -> 
          - `nominal` / `failed`: an entry without a fault, no trip, and its scenario's own expectations \
          not failed / failed.\n\
          - `error`: the entry could not run (its row says why).\n\n\
+         `detectable` (a fault entry): with every monitor off, in process, the fault takes the surface more \
+         than the tolerated bound away from the surface of the same scenario without the fault, at some \
+         tick from the injection to the end (`surface_error_monitors_off_deg`), or the plant diverges.\n\n\
          `expectation`: `met` when the outcome is one of the entry's `expected_outcomes`, `not_met` when it \
          is not, `unknown` for an `error` entry. `eha campaign run --fail-on missed` exits 1 when some \
-         entry is `missed`, `--fail-on unexpected` when some expectation is `not_met`.\n\n\
+         entry is `missed`, `--fail-on undetected` when some detectable entry is not `detected`, \
+         `--fail-on unexpected` when some expectation is `not_met`.\n\n\
          Rows: `results.csv` / `results.json`; latencies in ticks and ms; pressures are absolute, in bar."
     );
     m
@@ -461,7 +597,7 @@ fn plot_outcomes(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErr
         .map_err(|e| err(&e))?;
     let maxc = mx
         .iter()
-        .flat_map(|(_, c)| c.iter().copied())
+        .flat_map(|c| c.counts.iter().copied())
         .max()
         .unwrap_or(1)
         .max(1);
@@ -470,15 +606,15 @@ fn plot_outcomes(path: &Path, campaign: &str, rows: &[Row]) -> Result<(), CliErr
         root.draw(&Text::new(*o, (x + 6, top - 24), (FONT, 15).into_font()))
             .map_err(|e| err(&e))?;
     }
-    for (i, ((fault, mag), c)) in mx.iter().enumerate() {
+    for (i, cell) in mx.iter().enumerate() {
         let y = top + row_h * i as i32;
         root.draw(&Text::new(
-            format!("{fault} {mag}"),
+            format!("{} {}", cell.fault, cell.magnitude),
             (8, y + 4),
             (FONT, 14).into_font(),
         ))
         .map_err(|e| err(&e))?;
-        for (j, n) in c.iter().enumerate() {
+        for (j, n) in cell.counts.iter().enumerate() {
             let x = left + col_w * j as i32;
             let base = OUTCOME_COLORS[j];
             let a = if *n == 0 {
@@ -704,32 +840,21 @@ mod tests {
 
     fn row(id: usize, fault: &str, outcome: &str, expectation: &str, lat: Option<u64>) -> Row {
         Row {
-            entry_id: id,
-            fault: fault.into(),
             magnitude: Some(1.0),
             t_inject_s: Some(0.6),
-            duration_s: None,
-            params: Vec::new(),
-            seed: 1,
-            outcome: outcome.into(),
-            expected_outcomes: "detected|tolerated".into(),
-            expectation: expectation.into(),
             layer: lat.map(|_| "plant".into()),
-            reason: None,
             fault_tick: lat.map(|_| 6000),
             trip_tick: lat.map(|l| 6000 + l),
             detection_latency_ticks: lat,
             detection_latency_ms: lat.map(|l| l as f64 * 0.1),
-            attribution: None,
             trips: usize::from(lat.is_some()),
-            max_error_after_fault_deg: None,
-            max_hold_error_deg: None,
-            max_chamber_pressure_bar: None,
-            final_surface_angle_deg: None,
-            trace_blake3: String::new(),
-            run_dir: String::new(),
-            error: String::new(),
-            wall_s: 0.0,
+            // Detectable unless tolerated (what the monitors-off run usually finds); errors have no verdict.
+            detectable: match outcome {
+                "error" => None,
+                "tolerated" => Some(false),
+                _ => Some(true),
+            },
+            ..Row::for_tests(id, fault, outcome, expectation)
         }
     }
 
@@ -759,20 +884,48 @@ mod tests {
             row(4, "c", "false_trip", "not_met", Some(3)),
             row(5, "c", "error", "unknown", None),
         ];
+        let c = coverage(&rows);
         assert_eq!(
-            coverage(&rows),
-            (2, 3),
-            "tolerated, false_trip, error not counted"
+            c,
+            Coverage {
+                detected_detectable: 2,
+                detectable: 4,
+                missed_detectable: 2,
+                detected_not_detectable: 0,
+                unjudged: 1,
+            },
+            "the missed and the false trip were detectable and not detected; the error has no verdict"
         );
         assert_eq!(
-            coverage_text(2, 3),
-            "2 of 3 detectable fault entries detected (66.7 %)"
+            coverage_text(&c),
+            "2 of 4 detectable fault entries detected (50.0 %)"
         );
-        assert!(coverage_text(0, 0).starts_with("no detectable"));
+        assert!(coverage_text(&Coverage::default()).starts_with("no detectable"));
+        // A detection of a fault that is not detectable is precautionary, outside the ratio.
+        let mut precautionary = row(6, "d", "detected", "met", Some(2500));
+        precautionary.detectable = Some(false);
+        let c2 = coverage(rows.iter().chain([&precautionary]));
+        assert_eq!((c2.detectable, c2.detected_not_detectable), (4, 1));
+        // Entries without a fault count nowhere.
+        let mut nominal = row(7, "none", "nominal", "met", None);
+        nominal.detectable = None;
+        assert_eq!(coverage([&nominal]), Coverage::default());
+        // The matrix: per kind and magnitude, with its coverage and expectations.
+        let mx = matrix(&rows);
+        assert_eq!(mx.len(), 3);
+        assert_eq!((mx[0].fault.as_str(), mx[0].entries), ("a", 2));
+        assert_eq!(mx[0].coverage_pct, Some(100.0));
+        assert_eq!(mx[1].coverage_pct, Some(0.0), "b: its missed entry");
+        assert_eq!(mx[1].expectation["not_met"], 1);
+        assert_eq!(mx[1].outcomes["tolerated"], 1);
+        let json = serde_json::to_value(summary_data(&rows)).unwrap();
+        assert_eq!(json["coverage"]["missed_detectable"], 2);
+        assert_eq!(json["matrix"][0]["coverage"]["detectable"], 2);
+        assert!(json["matrix"][0].get("counts").is_none());
         assert_eq!(expectation_totals(&rows), [3, 2, 1]);
         let md = markdown(&info(rows.len()), &rows, None);
         assert!(
-            md.contains("**Coverage: 2 of 3 detectable fault entries detected (66.7 %).**"),
+            md.contains("**Coverage: 2 of 4 detectable fault entries detected (50.0 %).**"),
             "{md}"
         );
         // Latencies in ticks and ms; the entries not as expected listed with what they expected.
