@@ -3,7 +3,8 @@
 //! gives the same rows (results.csv and results.json, at --jobs 1 and 2) and each run reports its throughput;
 //! shards merge into the unsharded result (a shard given twice or missing is named); `--resume` continues a
 //! shard killed part-way into the uninterrupted shard's rows; `--fail-on missed|unexpected` exits 1 exactly
-//! when an entry is missed / not as expected; the kill campaign (its logical twin, in process) records every
+//! when an entry is missed / not as expected; the catalogue meets every declared expectation and misses no
+//! detectable fault (coverage per kind and magnitude in results.json and summary.md); the kill campaign (its logical twin, in process) records every
 //! trip with its latency; bad campaign files (an undetectable overrun storm included) and flags exit 2 with
 //! one line.
 
@@ -54,6 +55,82 @@ fn json_rows_without_wall(dir: &Path) -> Vec<serde_json::Value> {
 fn json(path: PathBuf) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Issue 16's verdict on the catalogue, in process: every entry meets its declared expectation, no
+/// detectable fault goes undetected, and the coverage per kind and magnitude is in results.json and
+/// summary.md.
+#[test]
+fn catalogue_meets_every_declared_expectation() {
+    let tmp = TempDir::new_in(&std::env::temp_dir(), "eha-campaign-verdict").unwrap();
+    let a = tmp.path().join("a");
+    let out = eha(
+        &[
+            "run",
+            "catalogue",
+            "--jobs",
+            "2",
+            "--fail-on",
+            "unexpected,undetected",
+            "--json",
+        ],
+        &a,
+    );
+    let results = json(a.join("results.json"));
+    let rows = results["rows"].as_array().unwrap();
+    let not_met: Vec<String> = rows
+        .iter()
+        .filter(|r| r["expectation"] != "met")
+        .map(|r| {
+            format!(
+                "{} {}: {} (expects {}; detectable {}, surface error monitors off {})",
+                r["fault"],
+                r["magnitude"],
+                r["outcome"],
+                r["expected_outcomes"],
+                r["detectable"],
+                r["surface_error_monitors_off_deg"]
+            )
+        })
+        .collect();
+    assert!(
+        not_met.is_empty(),
+        "not as declared:\n{}",
+        not_met.join("\n")
+    );
+    assert_eq!(out.status.code(), Some(0), "{}\n{}", out.stdout, out.stderr);
+    for r in rows {
+        // Every fault entry has a detectability verdict; a detectable one is detected.
+        let d = r["detectable"]
+            .as_bool()
+            .unwrap_or_else(|| panic!("a verdict: {r}"));
+        if d {
+            assert_eq!(r["outcome"], "detected", "{r}");
+        }
+        if let Some(e) = r["surface_error_monitors_off_deg"].as_f64() {
+            assert_eq!(
+                d,
+                e > 0.5,
+                "detectable is the surface error above the 0.5 deg bound: {r}"
+            );
+        }
+    }
+    let sum = &results["summary"];
+    assert_eq!(sum["entries"], rows.len() as u64);
+    assert_eq!(sum["coverage"]["missed_detectable"], 0, "{sum}");
+    assert!(sum["coverage"]["detectable"].as_u64().unwrap() > 0, "{sum}");
+    assert_eq!(sum["coverage_pct"], 100.0, "{sum}");
+    // One matrix cell per (kind, magnitude) of the catalogue, each with its coverage.
+    let cells = sum["matrix"].as_array().unwrap();
+    assert_eq!(cells.len(), rows.len(), "one magnitude per kind: {sum}");
+    let stdout: serde_json::Value = serde_json::from_str(out.stdout.trim()).unwrap();
+    assert_eq!(stdout["coverage"]["missed_detectable"], 0, "{stdout}");
+    let md = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| detectable | coverage | met | not met |"),
+        "{md}"
+    );
+    assert!(md.contains("Detectable but not detected: **0**."), "{md}");
 }
 
 #[test]
@@ -144,11 +221,13 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         .unwrap();
     assert_eq!(kill["outcome"], "detected", "{kill}");
     let summary = std::fs::read_to_string(a.join("summary.md")).unwrap();
-    let detected = count("outcome", "detected");
-    let coverage = format!(
-        "**Coverage: {detected} of {} detectable fault entries detected (",
-        detected + missed
-    );
+    let detectable = rows.iter().filter(|r| r["detectable"] == true).count();
+    let detected = rows
+        .iter()
+        .filter(|r| r["detectable"] == true && r["outcome"] == "detected")
+        .count();
+    let coverage =
+        format!("**Coverage: {detected} of {detectable} detectable fault entries detected (");
     for needle in [
         coverage.as_str(),
         "## Expectations",
