@@ -122,7 +122,22 @@ fn catalogue_meets_every_declared_expectation() {
     assert_eq!(sum["coverage_pct"], 100.0, "{sum}");
     // One matrix cell per (kind, magnitude) of the catalogue, each with its coverage.
     let cells = sum["matrix"].as_array().unwrap();
-    assert_eq!(cells.len(), rows.len(), "one magnitude per kind: {sum}");
+    let mut pairs: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| (r["fault"].to_string(), r["magnitude"].to_string()))
+        .collect();
+    pairs.sort();
+    pairs.dedup();
+    assert_eq!(cells.len(), pairs.len(), "{sum}");
+    for c in cells {
+        let n = c["entries"].as_u64().unwrap();
+        let met = c["expectation"]["met"].as_u64().unwrap();
+        assert_eq!(met, n, "every entry of the cell as declared: {c}");
+        let cov = &c["coverage"];
+        if cov["detectable"].as_u64().unwrap() > 0 {
+            assert_eq!(c["coverage_pct"], 100.0, "{c}");
+        }
+    }
     let stdout: serde_json::Value = serde_json::from_str(out.stdout.trim()).unwrap();
     assert_eq!(stdout["coverage"]["missed_detectable"], 0, "{stdout}");
     let md = std::fs::read_to_string(a.join("summary.md")).unwrap();
