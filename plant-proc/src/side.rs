@@ -8,7 +8,7 @@
 //! on the physics from t_k on (the interval [t_k, t_{k+1}) is the first it changes); the first sample that
 //! shows it is y_{k+1}. It knows nothing about processes or clocks.
 
-use rt_core::contract::interlock::{CommandWatchdog, InterlockPolicy, Latch, Trip};
+use rt_core::contract::interlock::{ms_to_ticks, CommandWatchdog, InterlockPolicy, Latch, Trip};
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{plant_flags, InterlockLayer, InterlockReason};
 use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
@@ -162,6 +162,8 @@ pub struct PlantSide {
     late_commands: u64,
     schedule: Vec<ScheduledFault>,
     next_fault: usize,
+    /// The last tick the fault schedule was applied at (clears due since then apply at the next).
+    faults_through: Option<u64>,
     trim: TrimSummary,
     interlock: PlantInterlock,
 }
@@ -176,6 +178,8 @@ struct PlantInterlock {
     /// time (the real faults happen) and in replay (the schedule says what happened).
     twins: bool,
     watchdog: CommandWatchdog,
+    /// The command watchdog and the supervisor watch may latch (off: `interlock_off`, "monitors off" runs).
+    own_monitors: bool,
     latch: Latch,
     /// The supervisor's interlock, as applied at this plant.
     external: bool,
@@ -189,6 +193,9 @@ struct PlantInterlock {
     twin_external: Vec<u64>,
     next_twin_external: usize,
     twin_lost: Option<u64>,
+    /// Twin: the tick the supervisor stopped (killed, or hung past the deadline): the supervisor-lost
+    /// trip's fault tick.
+    twin_lost_fault: Option<u64>,
     plant_dead_from: Option<u64>,
     received_any: bool,
     reset_now: bool,
@@ -219,10 +226,13 @@ impl PlantInterlock {
         Ok(PlantInterlock {
             watchdog: CommandWatchdog::new(policy.watchdog_ticks_at(period_ns)),
             twin_lost: plan.supervisor_lost_tick(&policy, period_ns),
+            twin_lost_fault: plan
+                .supervisor_stopped_at(ms_to_ticks(policy.supervisor_deadline_ms, period_ns)),
             plant_dead_from: plan.plant_killed_at(),
             policy,
             plan,
             twins: true,
+            own_monitors: true,
             latch: Latch::default(),
             external: false,
             pending_external: false,
@@ -352,6 +362,7 @@ impl PlantSide {
             late_commands: 0,
             schedule,
             next_fault: 0,
+            faults_through: None,
             trim,
             interlock,
         })
@@ -382,6 +393,12 @@ impl PlantSide {
     /// they are the plant's own logic.
     pub fn without_twins(mut self) -> PlantSide {
         self.interlock.twins = false;
+        self
+    }
+    /// "Monitors off": the plant's own interlock (its command watchdog and its supervisor watch) never
+    /// latches; the physics, the divergence check, the supervisor's latch and the fault twins are unchanged.
+    pub fn interlock_off(mut self) -> PlantSide {
+        self.interlock.own_monitors = false;
         self
     }
     /// The run's process-fault plan (the plant drops its samples where it says so).
@@ -477,7 +494,8 @@ impl PlantSide {
         il.latch_now = false;
         let mut reset = std::mem::take(&mut il.pending_reset);
         while il.reset_ticks.get(il.next_reset).is_some_and(|&t| t <= k) {
-            reset |= il.reset_ticks[il.next_reset] == k;
+            // `<=`: a reset that fell due while the plant was hung applies at its resume.
+            reset = true;
             il.next_reset += 1;
         }
         if reset {
@@ -495,18 +513,22 @@ impl PlantSide {
                 .get(il.next_twin_external)
                 .is_some_and(|&t| t <= k)
             {
-                external |= il.twin_external[il.next_twin_external] == k;
+                // Every tick passes here but a hung one: what fell due while hung applies at the resume.
+                external = true;
                 il.next_twin_external += 1;
             }
-            lost |= il.twin_lost == Some(k);
+            if il.twin_lost.is_some_and(|t| t <= k) {
+                il.twin_lost = None;
+                lost = true;
+            }
         }
         if external {
             il.external = true;
             il.latch_now = true;
         }
-        if lost {
+        if lost && il.own_monitors {
             let fault_tick = if il.twins {
-                il.plan.supervisor_killed_at().unwrap_or(k)
+                il.twin_lost_fault.unwrap_or(k)
             } else {
                 k
             };
@@ -554,7 +576,21 @@ impl PlantSide {
     /// stops the physics: from then on the state is held as it is (not integrated, no fault injected) and
     /// the rows record it; no reset brings the plant out of the safe state. A run that never diverges takes
     /// exactly the same numerical path as without the check.
+    ///
+    /// A hung tick (the twin of a `plant_hang`, in-process and lockstep): the process is stopped, so nothing
+    /// happens but the row, which records the held state: no fault applied, no latch, no reset, no command
+    /// taken, no lateness counted, no integration. What fell due meanwhile applies at the first tick after.
     pub fn step(&mut self, k: u64, cmd: Option<&Command>, row: &mut [f64]) {
+        if self.hung(k) {
+            let il = &mut self.interlock;
+            il.reset_now = false;
+            il.trip_now = 0;
+            il.latch_now = false;
+            let t = k as f64 * self.period_ns as f64 * 1e-9;
+            let begun = self.plant.begin_tick(&self.held_inputs(t));
+            self.record(k, t, &begun, row);
+            return;
+        }
         let newly_diverged = if self.interlock.diverged.is_none() {
             first_non_finite(&self.plant.state().x)
         } else {
@@ -592,9 +628,10 @@ impl PlantSide {
         let il = &mut self.interlock;
         // Twin of a killed plant: a dead emulator detects nothing.
         let dead = il.twins && il.plant_dead_from.is_some_and(|d| k >= d);
+        let watched = il.own_monitors && !dead;
         if let Some((fault_tick, trip_tick)) =
             il.watchdog
-                .observe(k, il.received_any && !dead, self.late && !dead)
+                .observe(k, il.received_any && watched, self.late && watched)
         {
             let t = Trip {
                 reason: InterlockReason::PlantWatchdog,
@@ -611,8 +648,26 @@ impl PlantSide {
             self.command_safe();
         }
         let t = k as f64 * self.period_ns as f64 * 1e-9;
+        let inputs = self.held_inputs(t);
+        // The record of tick k and the tick's first rate evaluation are one evaluation at x_k.
+        let begun = self.plant.begin_tick(&inputs);
+        self.record(k, t, &begun, row);
+        if physics {
+            self.plant.finish_tick(&begun);
+        }
+    }
+
+    /// Twin of a `plant_hang`: is the plant process stopped at tick k (never in real time or replay, where
+    /// the real process stops)?
+    #[inline]
+    pub fn hung(&self, k: u64) -> bool {
+        self.interlock.twins && self.interlock.plan.plant_hung(k)
+    }
+
+    /// The plant's inputs at time t: the applied command and the flight condition.
+    fn held_inputs(&self, t: f64) -> Inputs {
         let (altitude_m, airspeed_kmh) = self.scenario.flight_at(t);
-        let inputs = Inputs {
+        Inputs {
             ka: self.applied.ka,
             kb: self.applied.kb,
             kc: self.applied.kc,
@@ -622,12 +677,6 @@ impl PlantSide {
             airspeed_kmh,
             gust_nm: 0.0,
             motor_speed_override_rad_s: None,
-        };
-        // The record of tick k and the tick's first rate evaluation are one evaluation at x_k.
-        let begun = self.plant.begin_tick(&inputs);
-        self.record(k, t, &begun, row);
-        if physics {
-            self.plant.finish_tick(&begun);
         }
     }
 
@@ -640,8 +689,12 @@ impl PlantSide {
             let _ = self.plant.inject(f.fault, f.magnitude);
             self.next_fault += 1;
         }
+        // Every tick since the last call (one, unless the plant was hung): a clear due while hung applies now.
+        let after = std::mem::replace(&mut self.faults_through, Some(k));
         for f in &self.schedule[..self.next_fault] {
-            if f.clear_tick == Some(k) {
+            if f.clear_tick
+                .is_some_and(|c| c <= k && after.is_none_or(|a| c > a))
+            {
                 self.plant.clear(f.fault);
             }
         }
@@ -770,5 +823,87 @@ mod tests {
         assert_eq!(Divergence::signal_of_code(d.code()), Some("p2_pa"));
         assert_eq!(Divergence::signal_of_code(0), None);
         assert_eq!(Divergence::signal_of_code(10_000), None);
+    }
+
+    const T_NS: u64 = 100_000;
+
+    fn side_of(faults: &str) -> PlantSide {
+        let text = format!("name = \"side\"\nduration_s = 0.5\n{faults}");
+        let s = Scenario::from_resolved_toml(&text).unwrap();
+        PlantSide::new(&EhaParams::default(), &s, T_NS).unwrap()
+    }
+
+    /// Runs `side` for `ticks` ticks, rows returned: the trim command repeated as u_{k-1} up to tick
+    /// `until`, then nothing (a controller gone).
+    fn run_until(side: &mut PlantSide, ticks: u64, until: u64) -> Vec<[f64; ROW_LEN]> {
+        let trim = *side.applied();
+        (0..ticks)
+            .map(|k| {
+                let mut row = [0.0; ROW_LEN];
+                let cmd = (k > 0 && k <= until).then(|| Command {
+                    tick: k - 1,
+                    ..trim
+                });
+                side.step(k, cmd.as_ref(), &mut row);
+                row
+            })
+            .collect()
+    }
+    fn run(side: &mut PlantSide, ticks: u64) -> Vec<[f64; ROW_LEN]> {
+        run_until(side, ticks, 50)
+    }
+    const ROW_LEN: usize = PLANT_COLUMNS.len();
+
+    #[test]
+    fn interlock_off_never_latches_the_watchdog_or_the_supervisor_watch() {
+        // No command comes after tick 50, and the supervisor is killed at tick 10: the plant's own
+        // interlock trips (the watchdog at 60, the twin of the supervisor watch at 2510), unless it is off.
+        let kill = "[[faults]]\nt_s = 0.001\nkind = \"supervisor_kill\"\n";
+        let reason = |s: &PlantSide| s.own_trip().map(|t| t.reason);
+        let mut on = side_of(kill);
+        run(&mut on, 3000);
+        assert_eq!(reason(&on), Some(InterlockReason::PlantWatchdog));
+        let mut on = side_of(kill);
+        run_until(&mut on, 3000, 3000);
+        assert_eq!(reason(&on), Some(InterlockReason::SupervisorLost));
+        let mut off = side_of(kill).interlock_off();
+        let fresh = side_of("");
+        let (a, b) = (run(&mut off, 3000), run(&mut fresh.interlock_off(), 3000));
+        assert!(off.own_trip().is_none() && !off.is_safe(2999));
+        assert_eq!(off.trips().1, 0);
+        assert_eq!(a, b, "the physics is the unwatched run's");
+        // The supervisor's latch still applies.
+        off.apply_supervisor_interlock();
+        let mut row = [0.0; ROW_LEN];
+        off.step(3000, None, &mut row);
+        assert!(off.is_safe(3000) && off.own_trip().is_none());
+    }
+
+    #[test]
+    fn a_hung_plant_holds_its_state_and_applies_what_fell_due_at_resume() {
+        // Hung on [100, 300); a gust due at tick 200 (inside) and cleared at 250 (inside too).
+        let faults = "[[faults]]\nt_s = 0.01\nkind = \"plant_hang\"\nduration_s = 0.02\n\
+                      [[faults]]\nt_s = 0.02\nkind = \"gust\"\nmagnitude = 500.0\nduration_s = 0.005\n";
+        let mut side = side_of(faults);
+        assert!(!side.hung(99) && side.hung(100) && side.hung(299) && !side.hung(300));
+        let rows = run(&mut side, 400);
+        assert!(
+            (101..300).all(|k| rows[k][2..] == rows[100][2..]),
+            "held state"
+        );
+        assert_ne!(rows[301][2..], rows[300][2..], "moving again");
+        assert_eq!(
+            side.plant().faults().mask(),
+            0,
+            "the gust came and went at resume"
+        );
+        // Late from tick 51 on (no command after 50), but not on the 200 hung ticks: a stopped plant counts
+        // nothing.
+        assert_eq!(side.late_commands(), 400 - 51 - 200);
+        let real_time = side_of(faults).without_twins();
+        assert!(
+            !real_time.hung(150),
+            "no twin in real time: the real process stops"
+        );
     }
 }

@@ -251,6 +251,8 @@ fn process_fault_twins_are_the_same_in_process_and_in_lockstep() {
         "fault-controller-kill",
         "fault-sample-delay",
         "fault-overrun-storm",
+        "fault-plant-hang",
+        "fault-supervisor-hang",
     ] {
         let a = base.path().join(format!("{n}-sim"));
         let b = base.path().join(format!("{n}-lockstep"));

@@ -190,8 +190,9 @@ fn publish_sample(
     release_ns: u64,
 ) -> Result<(), String> {
     ports.controller_held_ns = 0;
-    // A `sample_loss` on the sensors channel: the plant drops y_k (in every mode).
-    if side.plan().sample_lost(k) {
+    // A `sample_loss` on the sensors channel: the plant drops y_k (in every mode); a hung plant's twin
+    // (lockstep) publishes nothing either.
+    if side.plan().sample_lost(k) || side.hung(k) {
         return Ok(());
     }
     let y = sensors_payload(&side.sample(), k, release_ns, MonotonicClock.now_ns(), side);

@@ -17,6 +17,8 @@
 //! | `sample_loss` | channel: 1 = sensors, 2 = commands | ticks lost (default 1 tick) | the publisher drops the samples | those commands never arrive (a lost y_j is not answered) |
 //! | `sample_delay` | delay, ticks, 1 to 100 | delayed span (default 100 ms) | the controller holds its commands back | u_j arrives at j + 1 + delay |
 //! | `loss_of_command` | ignored | default: to the end | the set point becomes NaN | same (the controller sees it) |
+//! | `plant_hang` | ignored | hang length, required | the supervisor SIGSTOPs `eha-plant`, SIGCONT after the duration; the plant re-anchors | the physics is frozen in [k, k + d): no sample, no command taken, nothing latched or counted; what fell due applies at k + d |
+//! | `supervisor_hang` | ignored | hang length, required | the harness that injects it (a test, the campaign runner) SIGSTOPs the supervisor and SIGCONTs it after the duration | the processes see its heartbeat stop (if it stops longer than their supervisor deadline) |
 
 use super::interlock::{ms_to_ticks, InterlockPolicy};
 use super::scenario::{tick_of, Scenario};
@@ -55,6 +57,8 @@ process_faults! {
     SampleLoss => "sample_loss",
     SampleDelay => "sample_delay",
     LossOfCommand => "loss_of_command",
+    PlantHang => "plant_hang",
+    SupervisorHang => "supervisor_hang",
 }
 
 /// The channel a `sample_loss` acts on.
@@ -89,7 +93,8 @@ impl ProcessFaultKind {
         }
     }
 
-    /// Is it delivered to a process by a signal in real time (the supervisor's job)?
+    /// Is it delivered to a process by a signal in real time (by the supervisor, or for a supervisor hang by
+    /// the harness, which the resumed supervisor records)?
     pub fn is_signal(self) -> bool {
         matches!(
             self,
@@ -97,6 +102,16 @@ impl ProcessFaultKind {
                 | ProcessFaultKind::ControllerHang
                 | ProcessFaultKind::PlantKill
                 | ProcessFaultKind::SupervisorKill
+                | ProcessFaultKind::PlantHang
+                | ProcessFaultKind::SupervisorHang
+        )
+    }
+
+    /// Must the scenario give its `duration_s` (a hang of a process that cannot be left stopped to the end)?
+    pub fn requires_duration(self) -> bool {
+        matches!(
+            self,
+            ProcessFaultKind::PlantHang | ProcessFaultKind::SupervisorHang
         )
     }
 
@@ -233,13 +248,34 @@ impl ProcessFaultPlan {
     pub fn supervisor_killed_at(&self) -> Option<u64> {
         self.first(ProcessFaultKind::SupervisorKill).map(|f| f.tick)
     }
+    /// Tick at which the supervisor stops for good as the processes' watch sees it: killed, or hung longer
+    /// than their supervisor deadline (`deadline_ticks`). A shorter hang goes unseen.
+    pub fn supervisor_stopped_at(&self, deadline_ticks: u64) -> Option<u64> {
+        self.faults
+            .iter()
+            .filter(|f| match f.kind {
+                ProcessFaultKind::SupervisorKill => true,
+                ProcessFaultKind::SupervisorHang => f.end.saturating_sub(f.tick) > deadline_ticks,
+                _ => false,
+            })
+            .map(|f| f.tick)
+            .min()
+    }
+
+    /// Twin: is the plant process stopped (hung) at tick j? Its physics is frozen on that tick.
+    #[inline]
+    pub fn plant_hung(&self, j: u64) -> bool {
+        self.faults
+            .iter()
+            .any(|f| f.kind == ProcessFaultKind::PlantHang && f.active(j))
+    }
 
     /// Twin: does the controller answer y_j (alive, not hung, y_j not lost, the plant alive)?
     #[inline]
     pub fn controller_answers(&self, j: u64) -> bool {
         !self.faults.iter().any(|f| match f.kind {
             ProcessFaultKind::ControllerKill | ProcessFaultKind::PlantKill => j >= f.tick,
-            ProcessFaultKind::ControllerHang => f.active(j),
+            ProcessFaultKind::ControllerHang | ProcessFaultKind::PlantHang => f.active(j),
             ProcessFaultKind::SampleLoss => f.magnitude == 1.0 && f.active(j),
             _ => false,
         })
@@ -342,10 +378,16 @@ impl ProcessFaultPlan {
                         trip_tick: f.tick + loop_ticks,
                     });
                 }
-                ProcessFaultKind::ControllerHang if f.end.saturating_sub(f.tick) > hb => {
+                ProcessFaultKind::ControllerHang | ProcessFaultKind::PlantHang
+                    if f.end.saturating_sub(f.tick) > hb =>
+                {
                     out.push(LogicalSupervisorEvent {
                         reason: R::HeartbeatMissed,
-                        role: 2,
+                        role: if f.kind == ProcessFaultKind::PlantHang {
+                            1
+                        } else {
+                            2
+                        },
                         fault_tick: f.tick,
                         trip_tick: f.tick + hb,
                     });
@@ -391,10 +433,11 @@ impl ProcessFaultPlan {
         out
     }
 
-    /// Twin of the processes' supervisor watch: the tick at which they see the supervisor's heartbeat stop.
+    /// Twin of the processes' supervisor watch: the tick at which they see the supervisor's heartbeat stop
+    /// (a kill, or a hang longer than the deadline).
     pub fn supervisor_lost_tick(&self, policy: &InterlockPolicy, period_ns: u64) -> Option<u64> {
-        self.supervisor_killed_at()
-            .map(|k| k + ms_to_ticks(policy.supervisor_deadline_ms, period_ns))
+        let deadline = ms_to_ticks(policy.supervisor_deadline_ms, period_ns);
+        self.supervisor_stopped_at(deadline).map(|k| k + deadline)
     }
 
     /// Is any process fault active (or a kill past) at tick j? (Attribution.)
@@ -506,6 +549,40 @@ mod tests {
             None,
             "no supervisor kill planned"
         );
+    }
+
+    #[test]
+    fn hang_twins_freeze_the_plant_and_stop_the_supervisor() {
+        let pol = InterlockPolicy::default();
+        let t = 100_000;
+        let p = plan(&[(ProcessFaultKind::PlantHang, 1.0, 100, 100 + 2000)]);
+        assert!(
+            !p.plant_hung(99) && p.plant_hung(100) && p.plant_hung(2099) && !p.plant_hung(2100)
+        );
+        assert!(!p.controller_answers(100) && p.controller_answers(2100));
+        let e = p.supervisor_twin(&pol, t, 100_000);
+        assert_eq!(e.len(), 1);
+        assert_eq!(
+            (e[0].role, e[0].trip_tick),
+            (1, 100 + 1000),
+            "the plant's heartbeat"
+        );
+        let p = plan(&[(ProcessFaultKind::PlantHang, 1.0, 100, 600)]);
+        assert!(
+            p.supervisor_twin(&pol, t, 100_000).is_empty(),
+            "shorter than the deadline"
+        );
+        let p = plan(&[(ProcessFaultKind::SupervisorHang, 1.0, 100, 100 + 4000)]);
+        assert!(p.supervisor_twin(&pol, t, 100_000).is_empty());
+        assert_eq!(p.supervisor_lost_tick(&pol, t), Some(100 + 2500));
+        let p = plan(&[(ProcessFaultKind::SupervisorHang, 1.0, 100, 100 + 2000)]);
+        assert_eq!(
+            p.supervisor_lost_tick(&pol, t),
+            None,
+            "unseen: under the deadline"
+        );
+        assert!(ProcessFaultKind::PlantHang.requires_duration());
+        assert!(!ProcessFaultKind::ControllerHang.requires_duration());
     }
 
     #[test]

@@ -485,6 +485,39 @@ impl Scenario {
             if let Some(d) = x.duration_s {
                 f.num(&at("duration_s"), d)?;
             }
+            if let Some(k) = ProcessFaultKind::from_name(&x.kind) {
+                self.validate_hang(k, x.duration_s, &at)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A hang needs its length (a stopped process is resumed by whoever stopped it); the plant's hang needs
+    /// the plant to re-anchor on resume (catch-up would replay the stopped ticks with stale commands, which
+    /// its twin, a frozen physics, does not model).
+    fn validate_hang(
+        &self,
+        k: ProcessFaultKind,
+        duration_s: Option<f64>,
+        at: &dyn Fn(&str) -> String,
+    ) -> Result<(), ScenarioError> {
+        if k.requires_duration() && !duration_s.is_some_and(|d| d > 0.0) {
+            return Err(field(
+                at("duration_s"),
+                format!(
+                    "{} needs its duration (valid: duration_s > 0, the hang's length in seconds)",
+                    k.name()
+                ),
+            ));
+        }
+        if k == ProcessFaultKind::PlantHang
+            && self.timing.plant_stall_policy.as_deref() == Some("catch-up")
+        {
+            return Err(field(
+                "timing.plant_stall_policy",
+                "'catch-up' cannot run a plant_hang (valid: re-anchor): catching up would replay the \
+                 stopped ticks with stale commands, which the hang's twin (a frozen physics) does not model",
+            ));
         }
         Ok(())
     }

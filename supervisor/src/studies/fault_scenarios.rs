@@ -64,6 +64,8 @@ pub const CASES: &[FaultCase] = &[
     FaultCase { kind: "overrun_storm", magnitude: 2.0, duration_s: Some(0.5), expect: Trip { layer: "supervisor", within: 4100 }, why: "every other tick late: the per-window overrun limit (200 in 1 s) trips" },
     FaultCase { kind: "sample_loss", magnitude: 2.0, duration_s: Some(0.0005), expect: Tolerated { max_error_deg: 0.05 }, why: "5 commands lost: fewer than N, held by the zero-order hold" },
     FaultCase { kind: "sample_delay", magnitude: 2.0, duration_s: Some(0.1), expect: Trip { layer: "plant", within: 10 }, why: "every command 2 ticks late: N consecutive late ticks" },
+    FaultCase { kind: "plant_hang", magnitude: 1.0, duration_s: Some(0.2), expect: Trip { layer: "controller", within: 20 }, why: "the plant stopped for 200 ms: the controller's stale-sample monitor first (N - 1 ticks), the supervisor's heartbeat deadline at 100 ms" },
+    FaultCase { kind: "supervisor_hang", magnitude: 1.0, duration_s: Some(0.4), expect: Trip { layer: "plant", within: 2600 }, why: "the supervisor stopped for 400 ms: the processes see its heartbeat stop (supervisor_deadline_ms), go safe and exit; the resumed supervisor records the gap" },
     FaultCase { kind: "loss_of_command", magnitude: 1.0, duration_s: None, expect: Trip { layer: "controller", within: 1 }, why: "the set point is NaN: the set-point monitor trips at once" },
 ];
 
