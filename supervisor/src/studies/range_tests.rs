@@ -87,6 +87,7 @@ fn stiff_parameter_range_ends_stay_finite_at_the_default_step() {
         out_dir: None,
         progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
+        monitors_off: false,
     };
     let nominal = EhaParams::nominal();
     assert_eq!(nominal.integrator.substep_s(), step_limited::SUBSTEP_S);

@@ -13,6 +13,7 @@ fn opts() -> SimOptions {
         out_dir: None,
         progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
+        monitors_off: false,
     }
 }
 

@@ -187,6 +187,7 @@ mod tests {
             wall_s: 0.25,
             realtime_factor: 4.0,
             trace_blake3: "abc".into(),
+            monitors_off: false,
             setpoints: Vec::new(),
             interlock: InterlockReport::default(),
             counters: Counters::default(),

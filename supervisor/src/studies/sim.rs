@@ -246,6 +246,8 @@ pub struct SimOptions {
     /// Hash, format and write the trace on a recorder thread of its own (`eha sim`), or on the simulating
     /// thread (a campaign whose workers already keep every CPU busy). The trace is the same either way.
     pub threaded_recorder: bool,
+    /// Every detecting layer off ([`InProcess::monitors_off`]).
+    pub monitors_off: bool,
 }
 
 /// What an in-process run produced.
@@ -262,6 +264,8 @@ pub struct SimRun {
     pub delivered: Vec<Delivered>,
     /// The plant's state diverged (non-finite) at this tick, in this variable.
     pub divergence: Option<DivergenceReport>,
+    /// Every detecting layer was off (`eha sim --monitors-off`).
+    pub monitors_off: bool,
 }
 
 impl InProcess {
@@ -306,6 +310,9 @@ impl InProcess {
 pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliError> {
     let timing = resolve_timing(l)?;
     let mut sim = InProcess::new(l, &timing)?;
+    if opts.monitors_off {
+        sim = sim.monitors_off();
+    }
     let files = match &opts.out_dir {
         Some(d) => TraceFiles::in_dir(d, opts.records),
         None => TraceFiles::none(),
@@ -379,5 +386,6 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         fault_mask,
         delivered: Vec::new(),
         divergence,
+        monitors_off: opts.monitors_off,
     })
 }

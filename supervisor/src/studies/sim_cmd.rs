@@ -40,6 +40,11 @@ pub struct SimArgs {
     /// per 10 % or per minute; JSON lines under --json).
     #[arg(long)]
     pub quiet: bool,
+    /// Every detecting layer off: the controller's monitors only report, the plant's command watchdog and
+    /// supervisor watch never latch, the supervisor twin trips nothing. What a fault does undetected (the
+    /// run campaigns judge detectability by: docs/FAULTS.md, "Coverage").
+    #[arg(long)]
+    pub monitors_off: bool,
     #[command(flatten)]
     pub rate: super::rate::RateArg,
     #[command(flatten)]
@@ -69,6 +74,8 @@ pub struct RunReport {
     pub wall_s: f64,
     pub realtime_factor: f64,
     pub trace_blake3: String,
+    /// Every detecting layer was off (`eha sim --monitors-off`): the interlock could not trip.
+    pub monitors_off: bool,
     pub setpoints: Vec<SetpointReport>,
     pub interlock: InterlockReport,
     pub counters: Counters,
@@ -93,6 +100,7 @@ pub fn run(args: &SimArgs) -> CliResult {
         out_dir: Some(dir.clone()),
         progress: Shown::of(args.quiet, args.json),
         threaded_recorder: true,
+        monitors_off: args.monitors_off,
     };
     let run = run_in_process(&mut l, &opts)?;
     let report = build_report(&l, &run, "in-process")?;
@@ -150,6 +158,7 @@ pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunR
             0.0
         },
         trace_blake3: run.trace.trace_blake3.clone(),
+        monitors_off: run.monitors_off,
         setpoints: eval.setpoints,
         interlock,
         counters: Counters {
@@ -284,6 +293,9 @@ fn print_summary(dir: &Path, r: &RunReport) {
         "{} ({}): {} s simulated in {:.2} s wall, {:.1}x real time, {} ticks",
         r.scenario, r.mode, r.duration_s, r.wall_s, r.realtime_factor, r.ticks
     );
+    if r.monitors_off {
+        println!("  monitors off: no layer could trip (the fault's undetected physics)");
+    }
     println!(
         "  {:<6} {:>7} {:>9} {:>9} {:>8} {:>8} {:>9} {:>9} {:>9}",
         "kind", "t_s", "target", "final", "ss_err", "rise_s", "settle_s", "oversh%", "surf_err"

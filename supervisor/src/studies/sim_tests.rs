@@ -1,5 +1,6 @@
 //! `eha sim` against independent numbers: the paper's case tolerances, the compliance estimate, the rate
-//! limit, the current loop against its discrete model, and the determinism of the trace hash.
+//! limit, the current loop against its discrete model, the determinism of the trace hash, and what
+//! `--monitors-off` changes (nothing in a run that trips nothing; every layer's trip otherwise).
 
 use control_proc::CurrentLoopModel;
 
@@ -21,6 +22,7 @@ fn opts(decimate: u32) -> SimOptions {
         out_dir: None,
         progress: crate::outputs::progress::Shown::Quiet,
         threaded_recorder: true,
+        monitors_off: false,
     }
 }
 
@@ -369,4 +371,56 @@ fn the_report_lists_each_injected_fault_with_the_tick_it_took_effect() {
     let rep = super::sim_cmd::build_report(&l, &r, "in-process").unwrap();
     assert_eq!(rep.faults[0].effective_tick, None);
     assert_eq!(rep.faults[0].max_error_after_deg, None);
+}
+
+fn monitors_off(l: &mut Loaded) -> SimRun {
+    let o = SimOptions {
+        monitors_off: true,
+        ..opts(10)
+    };
+    run_in_process(l, &o).unwrap()
+}
+
+#[test]
+fn a_run_that_trips_nothing_is_its_monitors_off_run() {
+    // What the campaigns' detectability relies on: a monitor that only reports changes no command.
+    for name in ["paper-case", "fault-jack-seal-wear"] {
+        let mut l = load(Some(name)).unwrap();
+        let on = run(&mut l.clone());
+        assert!(on.events.is_empty(), "{name}: {:?}", on.events);
+        let off = monitors_off(&mut l);
+        assert!(off.monitors_off && !on.monitors_off);
+        assert_eq!(off.trace.trace_blake3, on.trace.trace_blake3, "{name}");
+    }
+}
+
+#[test]
+fn monitors_off_trips_no_layer_and_leaves_the_fault_undetected() {
+    // Each detected on by a different layer: the controller's monitors, the plant's watchdog, the
+    // plant's supervisor watch, the supervisor twin's overrun policy.
+    for name in [
+        "fault-position-sensor-bias",
+        "fault-controller-kill",
+        "fault-supervisor-kill",
+        "fault-overrun-storm",
+    ] {
+        let mut l = load(Some(name)).unwrap();
+        let on = run(&mut l.clone());
+        assert!(!on.events.is_empty(), "{name}: detected with monitors on");
+        let off = monitors_off(&mut l);
+        assert!(off.events.is_empty(), "{name}: {:?}", off.events);
+        assert_ne!(off.trace.trace_blake3, on.trace.trace_blake3, "{name}");
+        // Until the fault both runs are the same.
+        let t_fault = l.scenario.faults[0].t_s;
+        let surf = |r: &SimRun| {
+            let t = r.trace.data.column("t_s").unwrap().to_vec();
+            let s = r.trace.data.column("elevator_angle_deg").unwrap().to_vec();
+            t.into_iter()
+                .zip(s)
+                .take_while(|(t, _)| *t < t_fault)
+                .map(|(_, s)| s)
+                .collect::<Vec<f64>>()
+        };
+        assert_eq!(surf(&on), surf(&off), "{name}");
+    }
 }

@@ -311,6 +311,7 @@ fn run_in_process_entry(
         out_dir: dir.clone(),
         progress: Shown::Quiet,
         threaded_recorder,
+        monitors_off: false,
     };
     let outcome = run_in_process(&mut l, &opts).and_then(|run| {
         let report = build_report(&l, &run, "in-process")?;
