@@ -18,7 +18,7 @@ use crate::config::{ControllerConfig, ResolverAngle};
 use crate::current_loop::{isq_voltage_envelope, CurrentLoop};
 use crate::gains::{design, rate_ratio, DesignError, Gains};
 use crate::modulator::Modulator;
-use crate::monitors::{FaultCode, Latched, Monitors};
+use crate::monitors::{FaultCode, Latched, Monitors, Policy};
 use crate::nominal::NominalModel;
 use crate::position_loop::{PositionInput, PositionLoop, PositionOutput};
 use crate::signals::{CommandOutput, SensorInput};
@@ -194,6 +194,11 @@ impl Controller {
     pub fn retrim(&mut self, s: &SensorInput) {
         let op = self.measured_operating_point(s);
         self.apply_trim(&op);
+    }
+
+    /// Replaces the monitors' policy (their thresholds and memory stay).
+    pub fn set_monitor_policy(&mut self, policy: Policy) {
+        self.monitors.set_policy(policy);
     }
 
     /// Latches `code` at `tick` through the monitors' policy (a condition found outside the tick: the
@@ -395,6 +400,7 @@ mod tests {
             p2_pa: 10e5,
             elevator_angle_rad: 4.0 * DEG,
             mode_valve_active: true,
+            mode_valve_position: 1.0,
             status_flags: 0,
             setpoint_elevator_rad: 4.0 * DEG,
         }

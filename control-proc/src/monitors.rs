@@ -10,6 +10,9 @@
 use crate::nominal::NominalModel;
 use crate::signals::SensorInput;
 use crate::transforms::wrap_pi;
+use rt_core::contract::interlock::{
+    DEFAULT_DISAGREEMENT_MAX_DEG, DEFAULT_FLOW_GAP_MAX_M3_S, DEFAULT_FLOW_LEAK_FACTOR_MAX,
+};
 
 /// Fault codes, with stable numbers and names (records and reports use them; never renumber).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, PartialOrd, Ord)]
@@ -34,8 +37,9 @@ pub enum FaultCode {
     P2Range = 11,
     ElevatorAngleRange = 12,
     ElevatorAngleRate = 13,
-    /// Jack position (through the kinematics) and surface angle disagree by more than the compliance allows:
-    /// a disconnection, or one of the two sensors failed.
+    /// The surface angle the jack sensor predicts (through the lever kinematics, less the static deflection
+    /// of the linkage and anchorage under the measured pressure difference) and the surface-angle sensor
+    /// disagree: a disconnection, or one of the two sensors failed (a drift or a bias).
     PositionDisagreement = 14,
     /// |Idq| above the overcurrent threshold.
     Overcurrent = 15,
@@ -47,10 +51,14 @@ pub enum FaultCode {
     ModeValveMismatch = 18,
     /// The plant raised a status flag in the monitors' mask.
     PlantFlag = 19,
+    /// The high-pressure chamber's volume balance does not close: the pump delivers more than the jack's
+    /// motion, the oil's compression and the nominal leakages take (a relief valve stuck open, a burst
+    /// leak).
+    HydraulicFlow = 20,
 }
 
 /// Number of fault conditions (codes other than `None`).
-pub const CONDITION_COUNT: usize = 19;
+pub const CONDITION_COUNT: usize = 20;
 
 impl FaultCode {
     /// Every condition, in code order.
@@ -74,6 +82,7 @@ impl FaultCode {
         FaultCode::SetpointInvalid,
         FaultCode::ModeValveMismatch,
         FaultCode::PlantFlag,
+        FaultCode::HydraulicFlow,
     ];
 
     /// Stable numeric code.
@@ -104,6 +113,7 @@ impl FaultCode {
             FaultCode::SetpointInvalid => "setpoint_invalid",
             FaultCode::ModeValveMismatch => "mode_valve_mismatch",
             FaultCode::PlantFlag => "plant_flag",
+            FaultCode::HydraulicFlow => "hydraulic_flow",
         }
     }
 
@@ -181,7 +191,245 @@ pub const DEFAULT_POLICY: [(FaultCode, Decision); CONDITION_COUNT] = [
     (FaultCode::SetpointInvalid, Decision::Trip),
     (FaultCode::ModeValveMismatch, Decision::Trip),
     (FaultCode::PlantFlag, Decision::Trip),
+    (FaultCode::HydraulicFlow, Decision::Trip),
 ];
+
+/// One row of the controller's decision table as documentation: the code, its threshold and reason in
+/// words, and the catalogue's fault kinds it is the first to detect (docs/FAULTS.md "Who detects what" is
+/// rendered from it: [`monitor_table_markdown`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MonitorDoc {
+    pub code: FaultCode,
+    pub threshold: &'static str,
+    pub reason: &'static str,
+    /// Fault kinds (plant and process) this monitor detects in the catalogue campaign.
+    pub covers: &'static [&'static str],
+}
+
+/// The controller's decision table, one row per code, in code order (every code trips by default).
+pub const MONITOR_TABLE: [MonitorDoc; CONDITION_COUNT] = [
+    MonitorDoc {
+        code: FaultCode::StaleSample,
+        threshold: "`interlock.stale_sample_ticks` (10 at 10 kHz, 1 ms) without a fresh sample",
+        reason: "a silent or stopped plant: the loops would run on an old state",
+        covers: &["plant_kill", "sample_loss"],
+    },
+    MonitorDoc {
+        code: FaultCode::JackPositionRange,
+        threshold: "half stroke + 5 mm",
+        reason: "beyond the stroke the sensor is wrong",
+        covers: &["position_sensor_loss"],
+    },
+    MonitorDoc {
+        code: FaultCode::JackPositionRate,
+        threshold: "3 x the no-load rod speed (0.41 m/s)",
+        reason: "a jump the pump cannot drive",
+        covers: &["position_sensor_bias", "position_sensor_noise", "disconnection"],
+    },
+    MonitorDoc {
+        code: FaultCode::MotorSpeedRange,
+        threshold: "+-2 x the maximum speed",
+        reason: "the speed sensor's range",
+        covers: &["resolver_fault"],
+    },
+    MonitorDoc {
+        code: FaultCode::MotorSpeedRate,
+        threshold: "4 x the maximum torque / J",
+        reason: "an acceleration no torque explains",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::RotorAngleInvalid,
+        threshold: "not finite",
+        reason: "no angle, no field orientation",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::RotorAngleRate,
+        threshold: "0.5 rad (electrical) of accumulated mismatch, 5 ms leak",
+        reason: "resolver increments the measured speed does not explain",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::PhaseCurrentRange,
+        threshold: "+-500 A",
+        reason: "the current sensors' range",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::BusVoltageRange,
+        threshold: "0.5 to 1.3 x the nominal bus",
+        reason: "the drive cannot hold torque below, the chopper failed above",
+        covers: &["dc_bus_loss"],
+    },
+    MonitorDoc {
+        code: FaultCode::P1Range,
+        threshold: "-1 bar to 450 bar absolute",
+        reason: "beyond the relief's full flow the sensor is wrong",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::P2Range,
+        threshold: "-1 bar to 450 bar absolute",
+        reason: "beyond the relief's full flow the sensor is wrong",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::ElevatorAngleRange,
+        threshold: "the travel +- 3 deg",
+        reason: "beyond the stops the sensor is wrong",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::ElevatorAngleRate,
+        threshold: "3 x the maximum surface rate",
+        reason: "a jump the surface cannot make",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::PositionDisagreement,
+        threshold: "`interlock.position_disagreement_max_deg` (0.2 deg) between the surface sensor and the jack sensor through the kinematics less A dp / k_s",
+        reason: "a drifting, biased or stuck jack sensor (once the surface has moved 0.2 deg from it), or a broken link: two sensors cannot vote, so the EHA goes to its fail-safe (damping)",
+        covers: &["position_sensor_drift", "position_sensor_stuck"],
+    },
+    MonitorDoc {
+        code: FaultCode::Overcurrent,
+        threshold: "1.25 x the current limit on |Idq|",
+        reason: "the current loop lost control of the current",
+        covers: &["motor_phase_to_phase_short"],
+    },
+    MonitorDoc {
+        code: FaultCode::Overspeed,
+        threshold: "1.15 x the maximum speed",
+        reason: "the speed loop lost control of the speed",
+        covers: &[],
+    },
+    MonitorDoc {
+        code: FaultCode::SetpointInvalid,
+        threshold: "not finite, or outside the travel",
+        reason: "loss of command",
+        covers: &["loss_of_command"],
+    },
+    MonitorDoc {
+        code: FaultCode::ModeValveMismatch,
+        threshold: "damping read for 50 ms while commanded active (30 ms travel + 20 ms)",
+        reason: "the valve does not follow its command",
+        covers: &["mode_valve_stuck_damping"],
+    },
+    MonitorDoc {
+        code: FaultCode::PlantFlag,
+        threshold: "status flag BRIDGE_TRIPPED",
+        reason: "the inverter's own protection tripped: the drive is lost",
+        covers: &["inverter_shoot_through"],
+    },
+    MonitorDoc {
+        code: FaultCode::HydraulicFlow,
+        threshold: "low-passed (10 ms) HP-chamber volume-balance residual above `interlock.flow_gap_max_m3_s` (3e-5 m3/s) + `interlock.flow_leak_factor_max` (20) x G_nom x |dp|; inhibited with the mode valve not fully active, above 0.9 x the relief crack, within 1 mm of an end stop, and for 50 ms after start, a latch, a reset or a stale sample",
+        reason: "oil leaves the high-pressure chamber that neither the motion, the compression nor the nominal leakages take: a relief valve stuck open or cracking below the working pressure, a check valve stuck open, a burst leak",
+        covers: &[
+            "relief_valve_stuck_open",
+            "check_valve_stuck_open",
+            "relief_valve_low_crack",
+        ],
+    },
+];
+
+/// The catalogue's fault kinds no controller monitor is expected to catch, and why: tolerated by design
+/// (the loops absorb them within the catalogue's bound) or caught by another layer.
+pub const NOT_MONITORED: &[(&str, &str)] = &[
+    (
+        "motor_phase_open",
+        "tolerated by design: the remaining phases hold the surface",
+    ),
+    (
+        "motor_inter_turn_short",
+        "tolerated by design at the catalogue's magnitude",
+    ),
+    (
+        "inverter_switch_open",
+        "tolerated by design: the remaining legs hold the surface",
+    ),
+    (
+        "dc_bus_sag",
+        "tolerated by design: the drive holds torque at the lower bus",
+    ),
+    (
+        "brake_chopper_failed",
+        "tolerated by design: harmless unless the motor regenerates hard",
+    ),
+    (
+        "current_sensor_offset",
+        "tolerated by design: the current loop integrates it out",
+    ),
+    (
+        "current_sensor_gain",
+        "tolerated by design: the speed loop absorbs the torque error",
+    ),
+    (
+        "resolver_angle_offset",
+        "tolerated by design at the catalogue's magnitude: a torque loss",
+    ),
+    (
+        "pump_leakage_growth",
+        "tolerated by design: the pump makes it up (under the flow threshold)",
+    ),
+    (
+        "jack_seal_wear",
+        "tolerated by design: the pump makes it up (under the flow threshold)",
+    ),
+    (
+        "accumulator_gas_loss",
+        "tolerated by design: the low side stays fed",
+    ),
+    (
+        "accumulator_external_leak",
+        "tolerated by design within a run",
+    ),
+    (
+        "check_valve_stuck_closed",
+        "tolerated by design: the other side's valve feeds the circuit",
+    ),
+    (
+        "mode_valve_stuck_active",
+        "tolerated by design: it matters only at the next trip",
+    ),
+    (
+        "mechanical_jam",
+        "tolerated by design while holding: the surface is held where it was",
+    ),
+    (
+        "gust",
+        "tolerated by design: a disturbance the loops reject",
+    ),
+    ("controller_kill", "the plant layer: command watchdog"),
+    ("controller_hang", "the plant layer: command watchdog"),
+    ("supervisor_kill", "the plant layer: supervisor watch"),
+    ("overrun_storm", "the supervisor layer: overrun policy"),
+    ("sample_delay", "the plant layer: command watchdog"),
+];
+
+/// [`MONITOR_TABLE`] as the Markdown table docs/FAULTS.md shows ("Who detects what").
+pub fn monitor_table_markdown() -> String {
+    let mut out =
+        String::from("| code | name | threshold | reason | detects |\n|---|---|---|---|---|\n");
+    for m in MONITOR_TABLE {
+        let covers: Vec<String> = m.covers.iter().map(|k| format!("`{k}`")).collect();
+        let covers = if covers.is_empty() {
+            "-".to_string()
+        } else {
+            covers.join(", ")
+        };
+        out.push_str(&format!(
+            "| {} | `{}` | {} | {} | {} |\n",
+            m.code.code(),
+            m.code.name(),
+            m.threshold,
+            m.reason,
+            covers
+        ));
+    }
+    out
+}
 
 /// The decision for each condition.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -205,6 +453,13 @@ impl Policy {
     /// The decision for `code` (`None` is never violated; it reports).
     pub fn decide(&self, code: FaultCode) -> Decision {
         code.index().map_or(Decision::Report, |i| self.decisions[i])
+    }
+
+    /// Every condition only reported: counted, no command change, no latch (a monitors-off run).
+    pub fn report_all() -> Self {
+        Self {
+            decisions: [Decision::Report; CONDITION_COUNT],
+        }
     }
 
     /// Changes the decision for `code` (ignored for `None`).
@@ -266,8 +521,24 @@ pub struct MonitorConfig {
     pub pressure_pa: Band,
     pub elevator_angle_rad: Band,
     pub elevator_rate_max_rad_s: f64,
-    /// Largest |angle from the jack sensor - surface angle|, rad. `f64::INFINITY` disables the check.
+    /// Largest |compliance-compensated angle from the jack sensor - surface angle|, rad
+    /// ([`NominalModel::compliant_elevator_angle_rad`]). `f64::INFINITY` disables the check.
     pub position_disagreement_max_rad: f64,
+    /// Hydraulic flow plausibility: the low-passed residual of the high-pressure chamber's volume balance
+    /// trips beyond `flow_gap_max_m3_s + flow_leak_factor_max x G_nom x |dp|` (G_nom: the nominal total
+    /// leakage conductance), m3/s. `f64::INFINITY` disables the check.
+    pub flow_gap_max_m3_s: f64,
+    /// See `flow_gap_max_m3_s`: the leakage conductance allowed above nominal, in multiples of G_nom.
+    pub flow_leak_factor_max: f64,
+    /// Time constant of the residual's first-order low-pass, s.
+    pub flow_filter_s: f64,
+    /// Fresh samples the flow check waits after an inhibit (the mode valve not fully active, near the
+    /// relief's crack or an end stop, start-up, a latch or a reset, a sample that did not advance).
+    pub flow_inhibit_ticks: u32,
+    /// The flow check is inhibited with the jack this close to an end stop, m.
+    pub flow_end_stop_margin_m: f64,
+    /// The flow check is inhibited above this fraction of the relief's crack pressure.
+    pub flow_relief_fraction: f64,
     /// Overcurrent threshold on |Idq|, A.
     pub overcurrent_a: f64,
     /// Overspeed threshold on |Omega|, rad/s.
@@ -314,8 +585,17 @@ impl MonitorConfig {
             ),
             // Three times the maximum surface rate.
             elevator_rate_max_rad_s: 3.0 * surface_rate_max,
-            // Static compliance at the worst load is under 1 deg; 3 deg is a broken link or sensor.
-            position_disagreement_max_rad: 3.0 * deg,
+            // docs/FAULTS.md "How each threshold was set": twice the largest compensated residual of the
+            // nominal tuning campaign, and a floor.
+            position_disagreement_max_rad: DEFAULT_DISAGREEMENT_MAX_DEG * deg,
+            flow_gap_max_m3_s: DEFAULT_FLOW_GAP_MAX_M3_S,
+            flow_leak_factor_max: DEFAULT_FLOW_LEAK_FACTOR_MAX,
+            // 10 ms: the oil column's mode (about 1.4 kHz) and the differencing noise filtered out.
+            flow_filter_s: 0.010,
+            // 50 ms: the valve's 30 ms travel, then the filter's settling (5 time constants).
+            flow_inhibit_ticks: (0.050 * ticks_per_s) as u32,
+            flow_end_stop_margin_m: 0.001,
+            flow_relief_fraction: 0.9,
             overcurrent_a: 1.25 * n.i_max_a,
             overspeed_rad_s: 1.15 * omega_max,
             setpoint_rad: Band::new(n.travel_min_rad, n.travel_max_rad),
@@ -328,6 +608,15 @@ impl MonitorConfig {
             policy: Policy::default(),
         }
     }
+}
+
+/// The largest residuals the cross-checks saw over the ticks they checked (not counting inhibited ones).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Peaks {
+    /// Max |compensated angle from the jack - surface angle|, rad.
+    pub disagreement_rad: f64,
+    /// Max |low-passed flow residual| of the high-pressure chamber, m3/s.
+    pub flow_residual_m3_s: f64,
 }
 
 /// A latched fault: its code and the controller tick at which it was detected (the trip tick).
@@ -358,6 +647,8 @@ struct Previous {
     omega_rad_s: f64,
     theta_e_rad: f64,
     elevator_rad: f64,
+    p1_pa: f64,
+    p2_pa: f64,
 }
 
 /// The monitors with their memory (previous sample, counters, latch).
@@ -370,6 +661,10 @@ pub struct Monitors {
     stale_count: u32,
     valve_count: u32,
     angle_mismatch_rad: f64,
+    /// Low-passed flow residual, m3/s, and the fresh samples left before the flow check resumes.
+    flow_filtered_m3_s: f64,
+    flow_hold: u32,
+    peaks: Peaks,
     latched: Option<Latched>,
     reported: [u64; CONDITION_COUNT],
 }
@@ -384,9 +679,22 @@ impl Monitors {
             stale_count: 0,
             valve_count: 0,
             angle_mismatch_rad: 0.0,
+            flow_filtered_m3_s: 0.0,
+            flow_hold: cfg.flow_inhibit_ticks,
+            peaks: Peaks::default(),
             latched: None,
             reported: [0; CONDITION_COUNT],
         }
+    }
+
+    /// Replaces the policy (the thresholds and memory stay).
+    pub fn set_policy(&mut self, policy: Policy) {
+        self.cfg.policy = policy;
+    }
+
+    /// The largest residuals seen so far.
+    pub fn peaks(&self) -> Peaks {
+        self.peaks
     }
 
     pub fn config(&self) -> &MonitorConfig {
@@ -430,7 +738,78 @@ impl Monitors {
         self.stale_count = 0;
         self.valve_count = 0;
         self.angle_mismatch_rad = 0.0;
+        self.flow_filtered_m3_s = 0.0;
+        self.flow_hold = self.cfg.flow_inhibit_ticks;
         self.latched = None;
+    }
+
+    /// The high-pressure chamber's unexplained outflow between the previous fresh sample `p` and `s`, m3/s
+    /// (positive: more oil leaves than the model's leakages take). Chamber 1 is the high side when
+    /// dp = p1 - p2 >= 0: `D omega / 2 pi - (G_int + G_cp) dp - G_ext (p1 - p_acc) - A xdot - V1 / beta
+    /// p1dot`; chamber 2 mirrors it. The high side's check valve is shut, so the low side's make-up flow,
+    /// which the controller cannot see, stays out of it.
+    fn flow_residual_m3_s(&self, p: &Previous, s: &SensorInput, dt: f64) -> f64 {
+        let n = &self.nominal;
+        let q_geo = n.pump_displacement_m3_per_rev * 0.5 * (s.omega_motor_rad_s + p.omega_rad_s)
+            / std::f64::consts::TAU;
+        let x = 0.5 * (s.x_jack_m + p.x_jack_m);
+        let v = (s.x_jack_m - p.x_jack_m) / dt;
+        let dp = 0.5 * ((s.p1_pa - s.p2_pa) + (p.p1_pa - p.p2_pa));
+        let (v1, v2) = n.chamber_volumes_m3(x);
+        let g_cross = n.pump_internal_leak_m3_per_s_pa + n.jack_cross_leak_m3_per_s_pa;
+        let g_ext = n.pump_external_leak_m3_per_s_pa;
+        let a = n.jack_area_m2;
+        if dp >= 0.0 {
+            let p1 = 0.5 * (s.p1_pa + p.p1_pa);
+            q_geo
+                - g_cross * dp
+                - g_ext * (p1 - n.accumulator_abs_pa)
+                - a * v
+                - v1 / n.bulk_modulus_pa * (s.p1_pa - p.p1_pa) / dt
+        } else {
+            let p2 = 0.5 * (s.p2_pa + p.p2_pa);
+            -q_geo + g_cross * dp - g_ext * (p2 - n.accumulator_abs_pa) + a * v
+                - v2 / n.bulk_modulus_pa * (s.p2_pa - p.p2_pa) / dt
+        }
+    }
+
+    /// Updates the flow residual's filter with a fresh sample and answers whether it trips (false while
+    /// inhibited).
+    fn flow_check(
+        &mut self,
+        p: Option<Previous>,
+        s: &SensorInput,
+        dt: f64,
+        valve_commanded_active: bool,
+    ) -> bool {
+        let c = &self.cfg;
+        let n = &self.nominal;
+        let dp = s.p1_pa - s.p2_pa;
+        let p_high = s.p1_pa.max(s.p2_pa);
+        // Written so that a NaN reading inhibits (every comparison with it is false).
+        let checkable = valve_commanded_active
+            && s.mode_valve_position >= 0.99
+            && dp.abs() <= c.flow_relief_fraction * n.relief_crack_pa
+            && s.x_jack_m.abs() <= n.jack_half_stroke_m - c.flow_end_stop_margin_m
+            && p_high >= n.accumulator_abs_pa;
+        let Some(p) = p.filter(|_| checkable) else {
+            self.flow_filtered_m3_s = 0.0;
+            self.flow_hold = c.flow_inhibit_ticks;
+            return false;
+        };
+        let r = self.flow_residual_m3_s(&p, s, dt);
+        let alpha = dt / (c.flow_filter_s + dt);
+        self.flow_filtered_m3_s += alpha * (r - self.flow_filtered_m3_s);
+        if self.flow_hold > 0 {
+            self.flow_hold -= 1;
+            return false;
+        }
+        let f = self.flow_filtered_m3_s.abs();
+        self.peaks.flow_residual_m3_s = self.peaks.flow_residual_m3_s.max(f);
+        exceeds(
+            f,
+            c.flow_gap_max_m3_s + c.flow_leak_factor_max * n.total_leak_m3_per_s_pa() * dp.abs(),
+        )
     }
 
     /// Checks one sample. `theta_e_rad` is the electrical angle the controller derived from the resolver,
@@ -469,6 +848,16 @@ impl Monitors {
         // Rate checks against the previous fresh sample.
         let (mut jack_rate, mut speed_rate, mut angle_rate, mut elev_rate) =
             (false, false, false, false);
+        let mut flow = false;
+        if !fresh {
+            self.flow_hold = self.cfg.flow_inhibit_ticks;
+        } else {
+            let dt = self
+                .prev
+                .map_or(self.period_s, |p| (s.tick - p.tick) as f64 * self.period_s);
+            flow = self.flow_check(self.prev, s, dt, valve_commanded_active);
+        }
+        let c = &self.cfg;
         if let (true, Some(p)) = (fresh, self.prev) {
             let dt = (s.tick - p.tick) as f64 * self.period_s;
             jack_rate = exceeds((s.x_jack_m - p.x_jack_m).abs(), c.jack_rate_max_m_s * dt);
@@ -494,11 +883,14 @@ impl Monitors {
             }
         }
         let disagreement = {
-            let from_jack = self.nominal.elevator_angle_rad(s.x_jack_m);
-            exceeds(
-                (from_jack - s.elevator_angle_rad).abs(),
-                c.position_disagreement_max_rad,
-            )
+            let from_jack = self
+                .nominal
+                .compliant_elevator_angle_rad(s.x_jack_m, s.p1_pa - s.p2_pa);
+            let e = (from_jack - s.elevator_angle_rad).abs();
+            if e.is_finite() {
+                self.peaks.disagreement_rad = self.peaks.disagreement_rad.max(e);
+            }
+            exceeds(e, c.position_disagreement_max_rad)
         };
 
         let table: [(FaultCode, bool); CONDITION_COUNT] = [
@@ -551,6 +943,7 @@ impl Monitors {
                 FaultCode::PlantFlag,
                 s.status_flags & c.plant_flag_mask != 0,
             ),
+            (FaultCode::HydraulicFlow, flow),
         ];
         for (code, violated) in table {
             if !violated {
@@ -578,6 +971,8 @@ impl Monitors {
                 omega_rad_s: s.omega_motor_rad_s,
                 theta_e_rad,
                 elevator_rad: s.elevator_angle_rad,
+                p1_pa: s.p1_pa,
+                p2_pa: s.p2_pa,
             });
         }
         Verdict {
@@ -607,6 +1002,7 @@ mod tests {
             p2_pa: 10e5,
             elevator_angle_rad: 4.0 * DEG,
             mode_valve_active: true,
+            mode_valve_position: 1.0,
             status_flags: 0,
             setpoint_elevator_rad: 4.0 * DEG,
         }
@@ -616,7 +1012,134 @@ mod tests {
         let n = NominalModel::default();
         let mut cfg = MonitorConfig::for_nominal(&n);
         cfg.plant_flag_mask = 0b100;
+        // The healthy samples spin the pump with no flow to take it: the flow check has its own tests.
+        cfg.flow_gap_max_m3_s = f64::INFINITY;
         Monitors::new(&cfg, &n)
+    }
+
+    /// A hydraulically consistent sample at tick k: the jack at `v` m/s from 4 deg, chamber 1 high at
+    /// `dp(k)` (chamber 2 at the accumulator), the pump speed that delivers the motion, the compression and
+    /// the nominal leakages plus `extra_m3_s`; the surface where the compliance puts it.
+    fn hydraulic(k: u64, v: f64, dp: impl Fn(u64) -> f64, extra_m3_s: f64) -> SensorInput {
+        let n = NominalModel::default();
+        let t = 1e-4;
+        let x0 = n.jack_position_m(4.0 * DEG);
+        let x = x0 + v * k as f64 * t;
+        let p2 = n.accumulator_abs_pa;
+        let p1 = p2 + dp(k);
+        let dp1 = (dp(k) - dp(k.saturating_sub(1))) / t;
+        let (v1, _) = n.chamber_volumes_m3(x);
+        let g = n.pump_internal_leak_m3_per_s_pa + n.jack_cross_leak_m3_per_s_pa;
+        let q = n.jack_area_m2 * v
+            + v1 / n.bulk_modulus_pa * dp1
+            + g * dp(k)
+            + n.pump_external_leak_m3_per_s_pa * (p1 - n.accumulator_abs_pa)
+            + extra_m3_s;
+        let omega = q * std::f64::consts::TAU / n.pump_displacement_m3_per_rev;
+        let theta = n.compliant_elevator_angle_rad(x, p1 - p2);
+        SensorInput {
+            x_jack_m: x,
+            omega_motor_rad_s: omega,
+            p1_pa: p1,
+            p2_pa: p2,
+            elevator_angle_rad: theta,
+            setpoint_elevator_rad: theta,
+            rotor_angle_rad: 0.0,
+            ..healthy(k)
+        }
+    }
+
+    /// Runs `n` ticks of `sample(k)` through the default monitors (rotor angle check off: the speed
+    /// varies) and answers the first latch.
+    fn first_latch(n: u64, sample: impl Fn(u64) -> SensorInput) -> Option<Latched> {
+        let nm = NominalModel::default();
+        let mut cfg = MonitorConfig::for_nominal(&nm);
+        cfg.rotor_angle_tolerance_rad = f64::INFINITY;
+        let mut m = Monitors::new(&cfg, &nm);
+        (0..n).find_map(|k| run(&mut m, k, &sample(k), 14.0).latched)
+    }
+
+    #[test]
+    fn flow_check_passes_a_consistent_slew_and_load_step() {
+        // A 0.1 m/s slew under 40 bar.
+        assert_eq!(
+            first_latch(5000, |k| hydraulic(k, 0.1, |_| 40e5, 0.0)),
+            None
+        );
+        // A load step while holding: 40 to 300 bar, a raised cosine over 100 ms.
+        let ramp = |k: u64| {
+            let u = (k.saturating_sub(1000) as f64 / 1000.0).min(1.0);
+            40e5 + 130e5 * (1.0 - (std::f64::consts::PI * u).cos())
+        };
+        assert_eq!(first_latch(5000, |k| hydraulic(k, 0.0, ramp, 0.0)), None);
+        // Mirrored: chamber 2 high, retracting.
+        let mirrored = |k: u64| {
+            let mut s = hydraulic(k, -0.05, |_| 40e5, 0.0);
+            std::mem::swap(&mut s.p1_pa, &mut s.p2_pa);
+            s.omega_motor_rad_s = -s.omega_motor_rad_s;
+            s.elevator_angle_rad =
+                NominalModel::default().compliant_elevator_angle_rad(s.x_jack_m, s.p1_pa - s.p2_pa);
+            s
+        };
+        // The mirrored flow balance: chamber 2 gets -A v = 0.05 A, the pump turns backwards.
+        let nm = NominalModel::default();
+        let mut cfg = MonitorConfig::for_nominal(&nm);
+        cfg.rotor_angle_tolerance_rad = f64::INFINITY;
+        let mut m = Monitors::new(&cfg, &nm);
+        for k in 0..5000 {
+            let mut s = mirrored(k);
+            // hydraulic() delivered A v + leaks with v < 0; the mirror needs |A v| + leaks.
+            let g = nm.total_leak_m3_per_s_pa() * 40e5;
+            s.omega_motor_rad_s = -(nm.jack_area_m2 * 0.05 + g) * std::f64::consts::TAU
+                / nm.pump_displacement_m3_per_rev;
+            assert_eq!(run(&mut m, k, &s, 14.0).latched, None, "at {k}");
+        }
+        assert!(m.peaks().flow_residual_m3_s < 1e-6, "{:?}", m.peaks());
+    }
+
+    #[test]
+    fn flow_check_trips_on_a_stuck_open_relief_and_is_inhibited_in_damping() {
+        // 40 bar: the threshold is 3e-5 + 20 x 1.45e-12 x 4e6 = 1.46e-4 m3/s.
+        let l = first_latch(5000, |k| hydraulic(k, 0.0, |_| 40e5, 2e-4)).expect("trips");
+        assert_eq!(l.code, FaultCode::HydraulicFlow);
+        // Not before the start-up inhibit (50 ms) is over.
+        assert!(l.tick >= 500, "{l:?}");
+        assert_eq!(
+            first_latch(5000, |k| hydraulic(k, 0.0, |_| 40e5, 1.2e-4)),
+            None
+        );
+        // The mode valve not fully active: inhibited.
+        let damping = |k| SensorInput {
+            mode_valve_position: 0.5,
+            ..hydraulic(k, 0.0, |_| 40e5, 2e-4)
+        };
+        assert_eq!(first_latch(5000, damping), None);
+        // Near the relief's crack: inhibited.
+        assert_eq!(
+            first_latch(5000, |k| hydraulic(k, 0.0, |_| 350e5, 2e-4)),
+            None
+        );
+    }
+
+    #[test]
+    fn disagreement_compensates_the_static_compliance() {
+        // 150 bar holding: the linkage and anchorage give A dp / k_s = 0.74 mm, 0.27 deg uncompensated.
+        let n = NominalModel::default();
+        let dx = n.jack_area_m2 * 150e5 / n.series_stiffness_n_m();
+        assert!((dx - 0.736e-3).abs() < 1e-5, "{dx}");
+        let loaded = |k| hydraulic(k, 0.0, |_| 150e5, 0.0);
+        assert_eq!(first_latch(2000, loaded), None);
+        let s = loaded(0);
+        let raw = (n.elevator_angle_rad(s.x_jack_m) - s.elevator_angle_rad).abs();
+        assert!(raw > 0.25 * DEG, "{}", raw / DEG);
+        // A jack sensor drifting at 0.01 m/s: 0.2 deg of disagreement after about 54 ms.
+        let drifting = |k: u64| SensorInput {
+            x_jack_m: loaded(k).x_jack_m + 0.01 * k as f64 * 1e-4,
+            ..loaded(k)
+        };
+        let l = first_latch(2000, drifting).expect("trips");
+        assert_eq!(l.code, FaultCode::PositionDisagreement);
+        assert!((500..600).contains(&l.tick), "{l:?}");
     }
 
     fn run(m: &mut Monitors, k: u64, s: &SensorInput, idq: f64) -> Verdict {
@@ -820,6 +1343,17 @@ mod tests {
     }
 
     #[test]
+    fn the_monitor_table_has_one_row_per_code_in_order() {
+        for (row, code) in MONITOR_TABLE.iter().zip(FaultCode::CONDITIONS) {
+            assert_eq!(row.code, code);
+            assert!(!row.threshold.is_empty() && !row.reason.is_empty());
+        }
+        let md = monitor_table_markdown();
+        assert_eq!(md.lines().count(), CONDITION_COUNT + 2);
+        assert!(md.contains("| 20 | `hydraulic_flow` |"));
+    }
+
+    #[test]
     fn codes_and_names_are_stable_and_unique() {
         let names: Vec<&str> = FaultCode::CONDITIONS.iter().map(|c| c.name()).collect();
         let mut sorted = names.clone();
@@ -836,6 +1370,8 @@ mod tests {
         assert_eq!(FaultCode::Overspeed.name(), "overspeed");
         assert_eq!(FaultCode::Overspeed.code(), 16);
         assert_eq!(FaultCode::StaleSample.code(), 1);
+        assert_eq!(FaultCode::HydraulicFlow.code(), 20);
+        assert_eq!(FaultCode::HydraulicFlow.name(), "hydraulic_flow");
     }
 
     #[test]

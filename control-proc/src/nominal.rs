@@ -64,6 +64,20 @@ pub struct NominalModel {
     /// Jack cross-piston leakage, m3/(s Pa).
     pub jack_cross_leak_m3_per_s_pa: f64,
 
+    // --- Compliance and fluid (the monitors' cross-checks; no gain uses them) ---
+    /// Stiffness of the linkage between the rod and the lever, N/m.
+    pub linkage_stiffness_n_m: f64,
+    /// Stiffness of the jack body's anchorage, N/m.
+    pub anchorage_stiffness_n_m: f64,
+    /// Effective bulk modulus of the oil, Pa.
+    pub bulk_modulus_pa: f64,
+    /// Dead volume of each chamber (the volume at its end of the stroke), m3.
+    pub dead_volume_m3: f64,
+    /// Crack pressure of the cross-port relief valves (a pressure difference), Pa.
+    pub relief_crack_pa: f64,
+    /// The low-pressure accumulator's nominal pressure, Pa absolute.
+    pub accumulator_abs_pa: f64,
+
     // --- Periods the design is made for ---
     /// Base period (current loop, PWM update), ns. 100 us = 10 kHz.
     pub base_period_ns: u64,
@@ -99,6 +113,12 @@ impl Default for NominalModel {
             pump_internal_leak_m3_per_s_pa: 1.0e-12,
             pump_external_leak_m3_per_s_pa: 0.25e-12,
             jack_cross_leak_m3_per_s_pa: 0.2e-12,
+            linkage_stiffness_n_m: 3.0e8,
+            anchorage_stiffness_n_m: 2.0e8,
+            bulk_modulus_pa: 700.0e6,
+            dead_volume_m3: 0.12e-3,
+            relief_crack_pa: 380.0e5,
+            accumulator_abs_pa: 10.0e5 + 1.01325e5,
             base_period_ns: 100_000,
             slow_period_ns: 1_000_000,
         }
@@ -163,9 +183,32 @@ impl NominalModel {
         self.lever_arm_m * libm::cos(theta_rad - self.lever_neutral_rad)
     }
 
+    /// Series stiffness between the jack sensor and the lever, N/m: the linkage and the anchorage (the jack
+    /// sensor measures rod minus body, so both deflections sit between it and the surface; the oil column
+    /// does not).
+    pub fn series_stiffness_n_m(&self) -> f64 {
+        1.0 / (1.0 / self.linkage_stiffness_n_m + 1.0 / self.anchorage_stiffness_n_m)
+    }
+
+    /// Elevator angle (rad) predicted from the jack sensor and the chamber pressure difference: the static
+    /// deflection A dp / k_s of the linkage and anchorage taken off the jack position before the inverse
+    /// kinematics (docs/FAULTS.md, position disagreement).
+    pub fn compliant_elevator_angle_rad(&self, x_jack_m: f64, dp_pa: f64) -> f64 {
+        self.elevator_angle_rad(x_jack_m - self.jack_area_m2 * dp_pa / self.series_stiffness_n_m())
+    }
+
+    /// Chamber volumes (V1, V2) at jack position `x_jack_m`, m3 (chamber 1 grows as the jack extends).
+    pub fn chamber_volumes_m3(&self, x_jack_m: f64) -> (f64, f64) {
+        let a = self.jack_area_m2;
+        (
+            self.dead_volume_m3 + a * (self.jack_half_stroke_m + x_jack_m),
+            self.dead_volume_m3 + a * (self.jack_half_stroke_m - x_jack_m),
+        )
+    }
+
     /// Checks the values the design divides by or takes roots of. Returns the name of the first bad field.
     pub fn validate(&self) -> Result<(), &'static str> {
-        let positive: [(&'static str, f64); 15] = [
+        let positive: [(&'static str, f64); 21] = [
             ("ra_ohm", self.ra_ohm),
             ("ld_h", self.ld_h),
             ("lq_h", self.lq_h),
@@ -184,6 +227,12 @@ impl NominalModel {
             ("lever_arm_m", self.lever_arm_m),
             ("base_period_ns", self.base_period_ns as f64),
             ("slow_period_ns", self.slow_period_ns as f64),
+            ("linkage_stiffness_n_m", self.linkage_stiffness_n_m),
+            ("anchorage_stiffness_n_m", self.anchorage_stiffness_n_m),
+            ("bulk_modulus_pa", self.bulk_modulus_pa),
+            ("dead_volume_m3", self.dead_volume_m3),
+            ("relief_crack_pa", self.relief_crack_pa),
+            ("accumulator_abs_pa", self.accumulator_abs_pa),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {

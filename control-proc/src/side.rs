@@ -34,7 +34,7 @@ use rt_core::contract::scenario::{PositionFeedback as ScenarioFeedback, Scenario
 use crate::config::{ControllerConfig, ResolverAngle};
 use crate::controller::{Controller, ControllerError, OperatingPoint};
 use crate::gains::DesignTargets;
-use crate::monitors::FaultCode;
+use crate::monitors::{FaultCode, Peaks, Policy};
 use crate::nominal::{NominalModel, DEG};
 use crate::position_loop::PositionFeedback;
 use crate::signals::{CommandOutput, SensorInput};
@@ -66,6 +66,12 @@ pub fn nominal_from_params(p: &EhaParams, base_period_ns: u64, divider: u32) -> 
         pump_internal_leak_m3_per_s_pa: p.pump.internal_leakage_m3_s_pa,
         pump_external_leak_m3_per_s_pa: p.pump.external_leakage_m3_s_pa,
         jack_cross_leak_m3_per_s_pa: p.jack.cross_piston_leakage_m3_s_pa,
+        linkage_stiffness_n_m: p.linkage.stiffness_n_m,
+        anchorage_stiffness_n_m: p.jack.anchorage_stiffness_n_m,
+        bulk_modulus_pa: p.hydraulic.bulk_modulus_pa,
+        dead_volume_m3: p.jack.dead_volume_m3,
+        relief_crack_pa: p.hydraulic.relief_crack_pa,
+        accumulator_abs_pa: p.hydraulic.accumulator_nominal_pa + p.hydraulic.atmospheric_pa,
         base_period_ns,
         slow_period_ns: base_period_ns * u64::from(divider),
     }
@@ -91,6 +97,10 @@ pub fn config_for(nominal: &NominalModel, p: &EhaParams, scenario: &Scenario) ->
         .interlock
         .stale_sample_ticks_at(nominal.base_period_ns)
         .max(1);
+    cfg.monitors.position_disagreement_max_rad =
+        scenario.interlock.position_disagreement_max_deg * DEG;
+    cfg.monitors.flow_gap_max_m3_s = scenario.interlock.flow_gap_max_m3_s;
+    cfg.monitors.flow_leak_factor_max = scenario.interlock.flow_leak_factor_max;
     cfg
 }
 
@@ -206,6 +216,19 @@ impl ControlSide {
             reset_pulse: std::cell::Cell::new(false),
             latch_pulse: std::cell::Cell::new(false),
         })
+    }
+
+    /// The same controller with every monitor decision made [`crate::monitors::Decision::Report`]: violations are counted,
+    /// no command changes and nothing latches, so the controller never trips (a monitors-off run: the
+    /// campaigns' "detectable" is what the plant does then).
+    pub fn monitors_off(mut self) -> Self {
+        self.ctrl.set_monitor_policy(Policy::report_all());
+        self
+    }
+
+    /// The largest residuals of the monitors' cross-checks so far.
+    pub fn monitor_peaks(&self) -> Peaks {
+        self.ctrl.monitors().peaks()
     }
 
     /// The scenario's interlock policy.
@@ -432,6 +455,7 @@ pub fn sensor_input_from_payload(s: &SensorsV1, p_atm_pa: f64) -> SensorInput {
         p2_pa: s.p2_pa + p_atm_pa,
         elevator_angle_rad: s.elevator_angle_rad,
         mode_valve_active: s.mode_valve_position > 0.5,
+        mode_valve_position: s.mode_valve_position,
         status_flags: s.status_flags,
         setpoint_elevator_rad: s.elevator_ref_rad,
     }
@@ -508,6 +532,7 @@ mod tests {
             p2_pa: 10e5,
             elevator_angle_rad: angle_deg * DEG,
             mode_valve_active: true,
+            mode_valve_position: 1.0,
             status_flags: 0,
             setpoint_elevator_rad: 0.0,
         }
@@ -559,6 +584,32 @@ mod tests {
             }
         }
         assert_eq!(c.trip(), Some((FaultCode::SetpointInvalid, 100, 100)));
+    }
+
+    #[test]
+    fn monitors_off_reports_and_never_trips() {
+        let mut s = scenario();
+        s.faults.push(FaultSpec {
+            t_s: 0.01,
+            kind: "loss_of_command".into(),
+            magnitude: 1.0,
+            duration_s: None,
+        });
+        let mut c = side(&s).monitors_off();
+        for k in 0..200 {
+            let y = sample(&c, k, 4.0);
+            let u = c.step(k, &y);
+            assert!(u.drive_enable && u.mode_valve_active, "tick {k}");
+        }
+        // A silent plant too: counted, never latched.
+        for k in 200..300 {
+            assert!(!c.skip(k));
+        }
+        assert_eq!(c.trip(), None);
+        assert_eq!(c.controller().fault(), None);
+        let m = c.controller().monitors();
+        assert_eq!(m.reported(FaultCode::SetpointInvalid), 100);
+        assert!(m.reported(FaultCode::StaleSample) > 0);
     }
 
     #[test]

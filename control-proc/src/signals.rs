@@ -29,6 +29,9 @@ pub struct SensorInput {
     pub elevator_angle_rad: f64,
     /// Mode valve position sensor: true = active (energised), false = damping.
     pub mode_valve_active: bool,
+    /// Mode valve position sensor, continuous: 1 = fully active, 0 = damping (the hydraulic flow check runs
+    /// only with the valve fully active).
+    pub mode_valve_position: f64,
     /// Plant status flags (bit meanings are the plant's; the monitors trip on those in their mask).
     pub status_flags: u32,
     /// Elevator angle set point for this tick, rad.

@@ -231,7 +231,14 @@ fn worst_corner_sea_level_800_kmh_holds_13_5_deg() {
         q_dyn: 0.5 * rho * v * v,
         ..PlantParams::default()
     };
-    let n = NominalModel::default();
+    // This test plant is rigid between the jack and the surface (no linkage or anchorage compliance): its
+    // nominal model says so, or the disagreement monitor would take 300 bar's 0.5 deg of deflection it
+    // expects, and does not see, for a sensor fault.
+    let n = NominalModel {
+        linkage_stiffness_n_m: 1e15,
+        anchorage_stiffness_n_m: 1e15,
+        ..NominalModel::default()
+    };
     let (rows, ctrl) = run(
         prm,
         &ControllerConfig::default(),

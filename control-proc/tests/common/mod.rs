@@ -182,6 +182,7 @@ impl Plant {
             p2_pa: self.prm.p_low + (-self.dp).max(0.0),
             elevator_angle_rad: self.theta_s,
             mode_valve_active: self.valve_active,
+            mode_valve_position: if self.valve_active { 1.0 } else { 0.0 },
             status_flags: 0,
             setpoint_elevator_rad: setpoint_rad,
         }

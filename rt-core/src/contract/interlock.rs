@@ -64,7 +64,24 @@ pub struct InterlockPolicy {
     pub rearm_after_ms: u32,
     /// Scenario resets: the interlock is reset at these times, s (each within the run).
     pub resets_s: Vec<f64>,
+    /// Controller: the position-disagreement monitor trips when the compliance-compensated surface angle
+    /// predicted from the jack sensor and the surface-angle sensor differ by more than this, deg, above 0
+    /// to 30 (docs/FAULTS.md "How each threshold was set").
+    pub position_disagreement_max_deg: f64,
+    /// Controller: the hydraulic flow monitor's allowed flow gap, m3/s, above 0 to 0.01 (the residual trips
+    /// beyond `flow_gap_max_m3_s + flow_leak_factor_max x G_nom x |dp|`).
+    pub flow_gap_max_m3_s: f64,
+    /// Controller: the leakage conductance the hydraulic flow monitor allows above nominal, in multiples of
+    /// the nominal total, above 0 to 1000000.
+    pub flow_leak_factor_max: f64,
 }
+
+/// Default `position_disagreement_max_deg` (docs/FAULTS.md "How each threshold was set").
+pub const DEFAULT_DISAGREEMENT_MAX_DEG: f64 = 0.2;
+/// Default `flow_gap_max_m3_s` (docs/FAULTS.md "How each threshold was set").
+pub const DEFAULT_FLOW_GAP_MAX_M3_S: f64 = 3e-5;
+/// Default `flow_leak_factor_max` (docs/FAULTS.md "How each threshold was set").
+pub const DEFAULT_FLOW_LEAK_FACTOR_MAX: f64 = 20.0;
 
 impl Default for InterlockPolicy {
     fn default() -> Self {
@@ -80,6 +97,9 @@ impl Default for InterlockPolicy {
             rearm: false,
             rearm_after_ms: 100,
             resets_s: Vec::new(),
+            position_disagreement_max_deg: DEFAULT_DISAGREEMENT_MAX_DEG,
+            flow_gap_max_m3_s: DEFAULT_FLOW_GAP_MAX_M3_S,
+            flow_leak_factor_max: DEFAULT_FLOW_LEAK_FACTOR_MAX,
         }
     }
 }
@@ -142,7 +162,25 @@ pub const BOUNDS: [(&str, u32, u32); 9] = [
     ("rearm_after_ms", 0, 3_600_000),
 ];
 
+/// The real-valued keys of the policy and their valid ranges: above the first (exclusive) up to the second
+/// (inclusive); the one table `validate` checks and scenario errors quote.
+pub const FLOAT_BOUNDS: [(&str, f64, f64); 3] = [
+    ("position_disagreement_max_deg", 0.0, 30.0),
+    ("flow_gap_max_m3_s", 0.0, 0.01),
+    ("flow_leak_factor_max", 0.0, 1e6),
+];
+
 impl InterlockPolicy {
+    /// The value of one of the [`FLOAT_BOUNDS`] keys (NaN for any other name).
+    fn bounded_f64(&self, name: &str) -> f64 {
+        match name {
+            "position_disagreement_max_deg" => self.position_disagreement_max_deg,
+            "flow_gap_max_m3_s" => self.flow_gap_max_m3_s,
+            "flow_leak_factor_max" => self.flow_leak_factor_max,
+            _ => f64::NAN,
+        }
+    }
+
     /// The value of one of the [`BOUNDS`] keys (0 for any other name).
     fn bounded(&self, name: &str) -> u32 {
         match name {
@@ -163,6 +201,17 @@ impl InterlockPolicy {
     pub fn validate(&self, duration_s: f64) -> Result<(), PolicyError> {
         for (name, lo, hi) in BOUNDS {
             within(name, self.bounded(name), lo, hi)?;
+        }
+        for (name, lo, hi) in FLOAT_BOUNDS {
+            let v = self.bounded_f64(name);
+            if !(v.is_finite() && v > lo && v <= hi) {
+                return Err(PolicyError {
+                    field: name,
+                    value: v.to_string(),
+                    lo: format!("above {lo}"),
+                    hi: hi.to_string(),
+                });
+            }
         }
         let mut prev = -1.0;
         for (i, &t) in self.resets_s.iter().enumerate() {
@@ -680,6 +729,43 @@ mod tests {
             ..InterlockPolicy::default()
         };
         assert!(p.validate(1.0).is_err());
+        for (bad, field) in [
+            (
+                InterlockPolicy {
+                    position_disagreement_max_deg: 0.0,
+                    ..InterlockPolicy::default()
+                },
+                "position_disagreement_max_deg",
+            ),
+            (
+                InterlockPolicy {
+                    flow_gap_max_m3_s: f64::NAN,
+                    ..InterlockPolicy::default()
+                },
+                "flow_gap_max_m3_s",
+            ),
+            (
+                InterlockPolicy {
+                    flow_leak_factor_max: f64::INFINITY,
+                    ..InterlockPolicy::default()
+                },
+                "flow_leak_factor_max",
+            ),
+        ] {
+            let e = bad.validate(1.0).unwrap_err();
+            assert_eq!(e.field, field);
+        }
+        let e = InterlockPolicy {
+            position_disagreement_max_deg: 45.0,
+            ..InterlockPolicy::default()
+        }
+        .validate(1.0)
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "`interlock.position_disagreement_max_deg` = 45: out of range (valid above 0 to 30)"
+        );
     }
 
     #[test]

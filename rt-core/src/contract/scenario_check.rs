@@ -4,7 +4,7 @@
 //! [`Scenario::validate`] through [`Scenario::from_toml`]; a type error of the TOML layer names the same
 //! field path and the same range as a value error does, from the same table ([`range_of`], [`form_of`]).
 
-use super::interlock::BOUNDS;
+use super::interlock::{BOUNDS, FLOAT_BOUNDS};
 use super::params::{check, fmt_num, ParamError, Range};
 use super::process_faults::ProcessFaultKind;
 use super::scenario::{line_of, Limits, Scenario, ScenarioError, Segment, DURATION_MAX_S, LAYERS};
@@ -106,6 +106,9 @@ pub fn form_of(key: &str, lim: &Limits<'_>) -> String {
     if let Some(name) = key.strip_prefix("interlock.") {
         if let Some((_, lo, hi)) = BOUNDS.iter().find(|b| b.0 == name) {
             return format!("{lo} <= {key} <= {hi} (integer)");
+        }
+        if let Some((_, lo, hi)) = FLOAT_BOUNDS.iter().find(|b| b.0 == name) {
+            return format!("{lo} < {key} <= {hi}");
         }
     }
     match key {

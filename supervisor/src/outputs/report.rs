@@ -275,6 +275,16 @@ impl InterlockReport {
     }
 }
 
+/// The largest residuals of the controller's cross-checks over the ticks they checked (in-process runs:
+/// the controller's monitors are in the supervisor's process; null in the other modes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MonitorPeaksReport {
+    /// Max |compliance-compensated surface angle from the jack sensor - surface-angle sensor|, deg.
+    pub peak_disagreement_deg: f64,
+    /// Max |low-passed flow residual of the high-pressure chamber|, m3/s (inhibited ticks not counted).
+    pub peak_flow_residual_m3_s: f64,
+}
+
 /// Counters every mode reports (0 where a mode cannot have them: in-process nothing is ever late).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 pub struct Counters {

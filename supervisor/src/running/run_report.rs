@@ -111,6 +111,7 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
         fault_mask: merger.seen.fault_mask.clone(),
         delivered: guard.delivered.clone(),
         divergence,
+        monitors: None,
     };
     let mut report = build_report(l, &sim_run, mode.name())?;
     report.counters = Counters {

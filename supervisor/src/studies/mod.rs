@@ -15,6 +15,8 @@ pub mod sim_cmd;
 pub mod trips;
 
 #[cfg(test)]
+mod monitor_table_tests;
+#[cfg(test)]
 mod range_tests;
 #[cfg(test)]
 mod rate_tests;

@@ -189,6 +189,7 @@ mod tests {
             trace_blake3: "abc".into(),
             setpoints: Vec::new(),
             interlock: InterlockReport::default(),
+            monitors: None,
             counters: Counters::default(),
             timing: serde_json::Value::Null,
             machine: serde_json::Value::Null,

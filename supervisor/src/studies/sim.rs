@@ -18,7 +18,7 @@ use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
 use crate::outputs::progress::{Progress, Shown, Tally, Task};
-use crate::outputs::report::{DivergenceReport, InterlockEvent};
+use crate::outputs::report::{DivergenceReport, InterlockEvent, MonitorPeaksReport};
 use crate::outputs::trace::{TraceFiles, TraceOptions, TraceOutcome, TraceWriter};
 use crate::running::guard::Delivered;
 use rt_core::contract::interlock::Trip;
@@ -250,6 +250,17 @@ pub struct SimRun {
     pub delivered: Vec<Delivered>,
     /// The plant's state diverged (non-finite) at this tick, in this variable.
     pub divergence: Option<DivergenceReport>,
+    /// The controller's peak residuals (in process; `None` when the controller ran in its own process).
+    pub monitors: Option<MonitorPeaksReport>,
+}
+
+/// The controller's peak residuals, in the report's units.
+pub fn monitor_peaks(ctrl: &ControlSide) -> MonitorPeaksReport {
+    let p = ctrl.monitor_peaks();
+    MonitorPeaksReport {
+        peak_disagreement_deg: p.disagreement_rad.to_degrees(),
+        peak_flow_residual_m3_s: p.flow_residual_m3_s,
+    }
 }
 
 impl InProcess {
@@ -367,5 +378,6 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         fault_mask,
         delivered: Vec::new(),
         divergence,
+        monitors: Some(monitor_peaks(&sim.ctrl)),
     })
 }

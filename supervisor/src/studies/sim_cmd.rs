@@ -12,8 +12,8 @@ use crate::error::{CliError, CliResult, EXIT_FAILED, EXIT_OK};
 use crate::outputs::fixed;
 use crate::outputs::progress::Shown;
 use crate::outputs::report::{
-    result_of, Check, Counters, DivergenceReport, FaultReport, InterlockReport, RESULT_FAIL,
-    RESULT_PASS, RESULT_RAN, SCHEMA_VERSION,
+    result_of, Check, Counters, DivergenceReport, FaultReport, InterlockReport, MonitorPeaksReport,
+    RESULT_FAIL, RESULT_PASS, RESULT_RAN, SCHEMA_VERSION,
 };
 use crate::outputs::run_dir::create_run_dir;
 
@@ -71,6 +71,8 @@ pub struct RunReport {
     pub trace_blake3: String,
     pub setpoints: Vec<SetpointReport>,
     pub interlock: InterlockReport,
+    /// The controller's peak residuals (null unless the controller ran in process).
+    pub monitors: Option<MonitorPeaksReport>,
     pub counters: Counters,
     pub timing: serde_json::Value,
     pub machine: serde_json::Value,
@@ -152,6 +154,7 @@ pub fn build_report(l: &Loaded, run: &SimRun, mode: &'static str) -> Result<RunR
         trace_blake3: run.trace.trace_blake3.clone(),
         setpoints: eval.setpoints,
         interlock,
+        monitors: run.monitors,
         counters: Counters {
             late_commands: run.late_commands,
             ..Counters::default()

@@ -196,7 +196,7 @@ pub const COLUMN_DOCS: &[ColumnDoc] = &[
     doc("reset_applied", "flag", C, I,
         "1 on the first row the controller records after an interlock reset took effect in it."),
     doc("controller_fault", "code", C, I,
-        "Fault code the controller's monitors latched (0 none, 1 stale-sample, 2 jack-position-range, ... 15 overcurrent, ...; see docs/FAULTS.md)."),
+        "Fault code the controller's monitors latched (0 none, 1 stale_sample, 2 jack_position_range, ... 14 position_disagreement, 15 overcurrent, ... 20 hydraulic_flow; the decision table: docs/FAULTS.md, Who detects what)."),
 ];
 
 /// The documentation of column `name`, if it has any.

@@ -38,7 +38,7 @@ pub struct CampaignArgs {
 
 #[derive(Debug, clap::Subcommand)]
 pub enum CampaignCommand {
-    /// Run a campaign file (or a built-in: catalogue, kill, montecarlo), or one shard of it.
+    /// Run a campaign file (or a built-in: catalogue, kill, montecarlo, nominal-tune, nominal), or one shard of it.
     Run(RunArgs),
     /// Merge shard directories of one campaign into the unsharded result.
     Merge(merge::MergeArgs),
@@ -57,7 +57,7 @@ pub struct ListArgs {
 /// Arguments of `eha campaign run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Campaign file, or a built-in name (catalogue, kill, montecarlo).
+    /// Campaign file, or a built-in name (catalogue, kill, montecarlo, nominal-tune, nominal).
     pub campaign: String,
     /// Workers for in-process and lockstep entries, 1 to 1024 (real-time entries run one at a time).
     /// Default: the machine's CPUs.

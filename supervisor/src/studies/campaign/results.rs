@@ -56,7 +56,7 @@ impl ShardInfo {
 
 /// The fixed columns before the parameters, and after them.
 const LEAD: [&str; 5] = ["entry_id", "fault", "magnitude", "t_inject_s", "duration_s"];
-const TAIL: [&str; 20] = [
+const TAIL: [&str; 22] = [
     "seed",
     "outcome",
     "expectation",
@@ -76,6 +76,8 @@ const TAIL: [&str; 20] = [
     "trace_blake3",
     "run_dir",
     "error",
+    "peak_disagreement_deg",
+    "peak_flow_residual_m3_s",
     // The one wall-clock field, last, so comparisons can drop it.
     "wall_s",
 ];
@@ -128,6 +130,8 @@ fn record(r: &Row) -> Vec<String> {
         r.trace_blake3.clone(),
         r.run_dir.clone(),
         r.error.clone(),
+        f(r.peak_disagreement_deg),
+        f(r.peak_flow_residual_m3_s),
         r.wall_s.to_string(),
     ]);
     rec
@@ -273,7 +277,9 @@ fn read_rows<R: std::io::Read>(
             trace_blake3: col(t + 16).to_string(),
             run_dir: col(t + 17).to_string(),
             error: col(t + 18).to_string(),
-            wall_s: of(t + 19)?.unwrap_or(0.0),
+            peak_disagreement_deg: of(t + 19)?,
+            peak_flow_residual_m3_s: of(t + 20)?,
+            wall_s: of(t + 21)?.unwrap_or(0.0),
         });
     }
     Ok(rows)
@@ -365,6 +371,8 @@ mod tests {
             max_chamber_pressure_bar: Some(51.2),
             final_surface_angle_deg: Some(7.9),
             trace_blake3: "ab".into(),
+            peak_disagreement_deg: Some(0.012),
+            peak_flow_residual_m3_s: Some(1.5e-5),
             run_dir: String::new(),
             error: String::new(),
             wall_s: 0.5,

@@ -71,6 +71,10 @@ pub struct Row {
     pub max_chamber_pressure_bar: Option<f64>,
     pub final_surface_angle_deg: Option<f64>,
     pub trace_blake3: String,
+    /// The controller's peak residuals (in-process entries; empty otherwise): max |compensated position
+    /// disagreement|, deg, and max |filtered hydraulic flow residual|, m3/s.
+    pub peak_disagreement_deg: Option<f64>,
+    pub peak_flow_residual_m3_s: Option<f64>,
     /// The entry's run directory, relative to the campaign's (empty when not kept).
     pub run_dir: String,
     /// What went wrong for an `error` outcome.
@@ -114,6 +118,8 @@ impl Row {
             max_chamber_pressure_bar: None,
             final_surface_angle_deg: None,
             trace_blake3: String::new(),
+            peak_disagreement_deg: None,
+            peak_flow_residual_m3_s: None,
             run_dir: String::new(),
             error: String::new(),
             wall_s: 0.0,
@@ -413,6 +419,8 @@ fn row_of(
     // count as nothing failed). A fault entry is judged by the campaign's outcome alone.
     let run_result = report["result"].as_str().unwrap_or("ran");
     r.trace_blake3 = report["trace_blake3"].as_str().unwrap_or("").to_string();
+    r.peak_disagreement_deg = report["monitors"]["peak_disagreement_deg"].as_f64();
+    r.peak_flow_residual_m3_s = report["monitors"]["peak_flow_residual_m3_s"].as_f64();
     let events = report["interlock"]["events"]
         .as_array()
         .cloned()

@@ -26,6 +26,11 @@ pub const BUILTINS: &[(&str, &str)] = &[
         "montecarlo",
         include_str!("../../../campaigns/montecarlo.toml"),
     ),
+    (
+        "nominal-tune",
+        include_str!("../../../campaigns/nominal-tune.toml"),
+    ),
+    ("nominal", include_str!("../../../campaigns/nominal.toml")),
 ];
 
 /// Scenario files the built-in campaigns name as their base (relative to the campaign folder).
@@ -37,6 +42,10 @@ const BUILTIN_BASES: &[(&str, &str)] = &[
     (
         "base-catalogue.toml",
         include_str!("../../../campaigns/base-catalogue.toml"),
+    ),
+    (
+        "base-nominal.toml",
+        include_str!("../../../campaigns/base-nominal.toml"),
     ),
 ];
 
@@ -810,9 +819,21 @@ fn check_path(src: &str, field: &str, path: &str, base: &Loaded) -> Result<(), C
     let table: toml::Table = toml::from_str(&base.scenario.to_toml()).unwrap_or_default();
     let mut cur = toml::Value::Table(table);
     for p in &parts {
-        cur = match cur.get(*p) {
-            Some(v) => v.clone(),
-            None => return Err(bad("no such key in the base scenario")),
+        cur = match &cur {
+            toml::Value::Array(a) => match p.parse::<usize>() {
+                Ok(i) if i < a.len() => a[i].clone(),
+                Ok(i) => {
+                    return Err(bad(&format!(
+                        "index {i} out of range (the base scenario's array has {} element(s))",
+                        a.len()
+                    )))
+                }
+                Err(_) => return Err(bad(&format!("{p} is not an array index"))),
+            },
+            _ => match cur.get(*p) {
+                Some(v) => v.clone(),
+                None => return Err(bad("no such key in the base scenario")),
+            },
         };
     }
     if !(cur.is_float() || cur.is_integer()) {
@@ -822,28 +843,51 @@ fn check_path(src: &str, field: &str, path: &str, base: &Loaded) -> Result<(), C
 }
 
 fn set_path(table: &mut toml::Table, path: &str, value: f64) -> Result<(), String> {
-    let parts: Vec<&str> = path.split('.').collect();
-    let mut cur = table;
-    for p in &parts[..parts.len() - 1] {
-        let next = cur
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = match next {
-            toml::Value::Table(t) => t,
-            _ => return Err(format!("`{path}`: {p} is not a table")),
-        };
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let r = set_value(&mut root, path, value);
+    if let toml::Value::Table(t) = root {
+        *table = t;
     }
-    let key = parts[parts.len() - 1].to_string();
-    let v = match cur.get(&key) {
-        Some(toml::Value::Integer(_)) if value.fract() == 0.0 && value.abs() < 9e15 => {
+    r
+}
+
+/// The element `p` of `v`: a table's key (created as a table when missing) or an array's index.
+fn child<'a>(v: &'a mut toml::Value, p: &str, path: &str) -> Result<&'a mut toml::Value, String> {
+    match v {
+        toml::Value::Table(t) => Ok(t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))),
+        toml::Value::Array(a) => {
+            let n = a.len();
+            let i: usize = p
+                .parse()
+                .map_err(|_| format!("`{path}`: {p} is not an array index"))?;
+            a.get_mut(i)
+                .ok_or_else(|| format!("`{path}`: index {i} out of range (the array has {n})"))
+        }
+        _ => Err(format!("`{path}`: {p} is not in a table or an array")),
+    }
+}
+
+fn set_value(root: &mut toml::Value, path: &str, value: f64) -> Result<(), String> {
+    let parts: Vec<&str> = path.split('.').collect();
+    let Some((last, inner)) = parts.split_last() else {
+        return Err(format!("`{path}`: empty path"));
+    };
+    let mut cur = root;
+    for p in inner {
+        cur = child(cur, p, path)?;
+    }
+    let leaf = child(cur, last, path)?;
+    *leaf = match leaf {
+        toml::Value::Integer(_) if value.fract() == 0.0 && value.abs() < 9e15 => {
             toml::Value::Integer(value as i64)
         }
-        Some(toml::Value::Integer(_)) => {
+        toml::Value::Integer(_) => {
             return Err(format!("`{path}` = {value}: must be an integer"));
         }
         _ => toml::Value::Float(value),
     };
-    cur.insert(key, v);
     Ok(())
 }
 
@@ -987,6 +1031,46 @@ mod tests {
             sha256_at_rate(&a.sha256, 20_000),
         );
         assert!(r1 != r2 && r1 != a.sha256 && r1.len() == 64);
+    }
+
+    #[test]
+    fn array_index_paths_sweep_a_segment_and_name_an_index_out_of_range() {
+        let c = load("nominal-tune", None).unwrap();
+        assert_eq!(c.entries.len(), 200);
+        for e in &c.entries {
+            let s = &e.loaded.scenario;
+            let target = e
+                .params
+                .iter()
+                .find(|(p, _)| p == "setpoint.segments.0.target_deg")
+                .map(|(_, v)| *v)
+                .unwrap();
+            assert!((4.0..=13.5).contains(&target));
+            assert_eq!(
+                s.setpoint_deg(0.9),
+                target,
+                "the step's target is the drawn one"
+            );
+        }
+        let text = "name = \"x\"\nbase = \"base-nominal.toml\"\n\
+                    [[sweep]]\npath = \"setpoint.segments.3.target_deg\"\nvalues = [5.0]\n";
+        let e = parse(text).unwrap_err();
+        assert!(
+            e.contains("setpoint.segments.3.target_deg") && e.contains("index 3 out of range"),
+            "{e}"
+        );
+        // The monitors' thresholds sweep as `interlock.*`.
+        let text = "name = \"x\"\nbase = \"base-nominal.toml\"\n\
+                    [[sweep]]\npath = \"interlock.position_disagreement_max_deg\"\nvalues = [0.1, 0.3]\n";
+        let c = parse(text).unwrap();
+        assert_eq!(
+            c.entries[1]
+                .loaded
+                .scenario
+                .interlock
+                .position_disagreement_max_deg,
+            0.3
+        );
     }
 
     #[test]

@@ -727,6 +727,8 @@ mod tests {
             max_chamber_pressure_bar: None,
             final_surface_angle_deg: None,
             trace_blake3: String::new(),
+            peak_disagreement_deg: None,
+            peak_flow_residual_m3_s: None,
             run_dir: String::new(),
             error: String::new(),
             wall_s: 0.0,
