@@ -112,6 +112,7 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
         delivered: guard.delivered.clone(),
         divergence,
         monitors_off: false,
+        monitors: None,
     };
     let mut report = build_report(l, &sim_run, mode.name())?;
     report.counters = Counters {

@@ -190,6 +190,7 @@ mod tests {
             monitors_off: false,
             setpoints: Vec::new(),
             interlock: InterlockReport::default(),
+            monitors: None,
             counters: Counters::default(),
             timing: serde_json::Value::Null,
             machine: serde_json::Value::Null,

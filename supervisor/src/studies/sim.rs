@@ -18,7 +18,7 @@ use super::scenarios::Loaded;
 use super::trips::{role_name, TripInputs};
 use crate::error::CliError;
 use crate::outputs::progress::{Progress, Shown, Tally, Task};
-use crate::outputs::report::{DivergenceReport, InterlockEvent};
+use crate::outputs::report::{DivergenceReport, InterlockEvent, MonitorPeaksReport};
 use crate::outputs::trace::{TraceFiles, TraceOptions, TraceOutcome, TraceWriter};
 use crate::running::guard::Delivered;
 use rt_core::contract::interlock::Trip;
@@ -266,6 +266,17 @@ pub struct SimRun {
     pub divergence: Option<DivergenceReport>,
     /// Every detecting layer was off (`eha sim --monitors-off`).
     pub monitors_off: bool,
+    /// The controller's peak residuals (in process; `None` when the controller ran in its own process).
+    pub monitors: Option<MonitorPeaksReport>,
+}
+
+/// The controller's peak residuals, in the report's units.
+pub fn monitor_peaks(ctrl: &ControlSide) -> MonitorPeaksReport {
+    let p = ctrl.monitor_peaks();
+    MonitorPeaksReport {
+        peak_disagreement_deg: p.disagreement_rad.to_degrees(),
+        peak_flow_residual_m3_s: p.flow_residual_m3_s,
+    }
 }
 
 impl InProcess {
@@ -387,5 +398,6 @@ pub fn run_in_process(l: &mut Loaded, opts: &SimOptions) -> Result<SimRun, CliEr
         delivered: Vec::new(),
         divergence,
         monitors_off: opts.monitors_off,
+        monitors: Some(monitor_peaks(&sim.ctrl)),
     })
 }
