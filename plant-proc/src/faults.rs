@@ -6,9 +6,9 @@
 //! |---|---|---|
 //! | `motor_phase_open` | phase 1 = a, 2 = b, 3 = c | that phase carries no current (loop model of the other two) |
 //! | `motor_inter_turn_short` | fraction of phase a's turns, (0, 1] | shorted turns through `faults.inter_turn_short_resistance_ohm` brake the rotor |
-//! | `motor_phase_to_phase_short` | resistance of the short a-b, ohm, [0.05, 1e4] (with the switches' and wiring resistance; a lower value is too stiff for the fixed step) | bridge on: the inverter feeds the short (sensors and bus see it); bridge off: the EMF drives a braking current through it |
+//! | `motor_phase_to_phase_short` | resistance of the short a-b, ohm, [0, 1e4] (0: bolted) | bridge on: the inverter feeds the short (sensors and bus see it) until its current `|dK| E / R` would exceed `inverter.hardware_trip_current_a`, when the hardware overcurrent protection trips the bridge (latched until cleared); bridge off: the EMF drives a braking current through it |
 //! | `inverter_switch_open` | switch 1..6 = a high, a low, b high, b low, c high, c low | that switch never conducts (its diode still does) |
-//! | `inverter_shoot_through` | leg 1..3 | the bridge trips (all switches open, latched until cleared) |
+//! | `inverter_shoot_through` | leg 1..3 | a conducting bridge's leg shorts the DC link until the desaturation protection turns it off (one-shot surge, [`crate::short_circuit`]); the bridge trips (all switches open, latched until cleared) |
 //! | `dc_bus_sag` | fraction of the source voltage lost, (0, 1) | source at (1 - m) E |
 //! | `dc_bus_loss` | ignored (write 1) | source disconnected: the capacitor alone holds the bus |
 //! | `brake_chopper_failed` | ignored | the chopper never switches on |
@@ -183,7 +183,7 @@ impl PlantFault {
         match self {
             F::MotorPhaseOpen => MagnitudeSpec::Selector(1, 3),
             F::MotorInterTurnShort => value(0.0, 1.0, false, true, "fraction of phase a's turns"),
-            F::MotorPhaseToPhaseShort => value(0.05, 1e4, true, true, "ohm"),
+            F::MotorPhaseToPhaseShort => value(0.0, 1e4, true, true, "ohm"),
             F::InverterSwitchOpen => MagnitudeSpec::Selector(1, 6),
             F::InverterShootThrough => MagnitudeSpec::Selector(1, 3),
             F::DcBusSag => value(

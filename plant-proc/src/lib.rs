@@ -21,6 +21,7 @@ pub mod pmsm;
 pub mod pump;
 pub mod rng;
 pub mod sensors;
+pub mod short_circuit;
 pub mod side;
 pub mod smooth;
 pub mod state;

@@ -25,6 +25,7 @@ use crate::park::{self, Angle};
 use crate::pmsm::Motor;
 use crate::pump::Pump;
 use crate::sensors::{SensorSample, SensorTruth, Sensors, FLAG_BRIDGE_TRIPPED, FLAG_CHOPPER_ON};
+use crate::short_circuit::{self as sc, ShortCircuitEvent};
 use crate::smooth;
 use crate::state::{ContinuousState, PlantState};
 use crate::trim::TrimPoint;
@@ -126,6 +127,8 @@ pub struct Diagnostics {
     pub hinge_torque_nm: f64,
     /// Gust torque, N m.
     pub gust_nm: f64,
+    /// The last shoot-through's peak current and the charge it took from the DC link (zero until one).
+    pub short_circuit: ShortCircuitEvent,
 }
 
 /// Everything constant between fault events: the components' constants with the faults applied.
@@ -155,7 +158,11 @@ pub(crate) struct Model {
     pub switch_open: Option<(usize, bool)>,
     /// Loop direction of an open phase.
     pub open_loop: Option<[f64; 3]>,
+    /// A phase-to-phase short a-b is present (its resistance may be 0).
+    pub short_active: bool,
     pub short_ohm: f64,
+    /// The hardware overcurrent trip current, A.
+    pub hw_trip_a: f64,
     pub inter_turn_sigma: f64,
     pub inter_turn_rf_ohm: f64,
     pub source_v: f64,
@@ -244,7 +251,9 @@ impl Model {
             diode_eps_a: p.inverter.diode_smoothing_a,
             switch_open,
             open_loop,
+            short_active: f.is_active(F::MotorPhaseToPhaseShort),
             short_ohm: f.get(F::MotorPhaseToPhaseShort).unwrap_or(0.0),
+            hw_trip_a: p.inverter.hardware_trip_current_a,
             inter_turn_sigma: f.get(F::MotorInterTurnShort).unwrap_or(0.0),
             inter_turn_rf_ohm: p.faults.inter_turn_short_resistance_ohm,
             source_v: p.dc_bus.source_voltage_v * (1.0 - f.get(F::DcBusSag).unwrap_or(0.0)),
@@ -272,6 +281,8 @@ pub(crate) struct Drive {
     pub gust_nm: f64,
     pub chopper_on: bool,
     pub theta_jam_rad: f64,
+    /// The hardware overcurrent trip opened the bridge this tick (latched by [`Plant::advance`]).
+    pub hw_trip: bool,
 }
 
 fn duty(k: f64) -> f64 {
@@ -351,16 +362,34 @@ impl BegunTick {
 impl Drive {
     pub(crate) fn new(m: &Model, s: &PlantState, u: &Inputs, hinge: HingeTorqueLaw) -> Self {
         let target = if u.mode_valve_active { 1.0 } else { 0.0 };
+        let duties = [duty(u.ka), duty(u.kb), duty(u.kc)];
+        let enabled = u.drive_enable && !s.bridge_tripped;
+        let hw_trip = enabled && m.short_trips(&duties, s.x.v_dc_v);
         Drive {
-            duties: [duty(u.ka), duty(u.kb), duty(u.kc)],
-            bridge_on: u.drive_enable && !s.bridge_tripped,
+            duties,
+            bridge_on: enabled && !hw_trip,
             omega_imposed: u.motor_speed_override_rad_s.filter(|w| w.is_finite()),
             mode_target: m.mode_forced.unwrap_or(target),
             hinge,
             gust_nm: finite_or(u.gust_nm, 0.0) + m.fault_gust_nm,
             chopper_on: s.chopper_on,
             theta_jam_rad: s.theta_jam_rad,
+            hw_trip,
         }
+    }
+}
+
+impl Model {
+    /// Whether a phase-to-phase short a-b draws more than the hardware trip current from legs at `duties`
+    /// on a bus at `v_bus_v` (no short: never).
+    #[inline]
+    fn short_trips(&self, duties: &[f64; 3], v_bus_v: f64) -> bool {
+        self.short_active
+            && sc::short_trips(
+                (duties[0] - duties[1]) * v_bus_v.max(0.0),
+                self.short_ohm,
+                self.hw_trip_a,
+            )
     }
 }
 
@@ -383,8 +412,8 @@ fn conducting_legs(m: &Model, d: &Drive, e_bus: f64, i_m: [f64; 3]) -> ([f64; 3]
             inverter::leg_with_open_switch(d.duties[leg], e_bus, i_m[leg], upper, m.diode_eps_a);
     }
     let mut i_out = i_m;
-    if m.short_ohm > 0.0 {
-        let i_s = (v[0] - v[1]) / m.short_ohm;
+    if m.short_active {
+        let i_s = sc::short_current_a(v[0] - v[1], m.short_ohm, m.hw_trip_a);
         i_out[0] += i_s;
         i_out[1] -= i_s;
     }
@@ -443,7 +472,7 @@ pub(crate) fn evaluate(
         let emf = park::dq_to_abc(0.0, omega_e * mo.km_wb, &angle);
         let loop_dir = m
             .open_loop
-            .or(if m.short_ohm > 0.0 { Some(U_AB) } else { None });
+            .or(if m.short_active { Some(U_AB) } else { None });
         if let Some(u) = loop_dir {
             let i_u = dot3(&u, &i_m);
             let (v_loop, clamped) = if m.open_loop.is_some() {
@@ -610,6 +639,7 @@ pub(crate) fn evaluate(
         r_eff_m: lever.r_eff_m,
         hinge_torque_nm: hinge,
         gust_nm: d.gust_nm,
+        short_circuit: ShortCircuitEvent::default(),
     };
     (rates, diag)
 }
@@ -632,6 +662,8 @@ pub struct Plant {
     /// Counts the model's changes (fault injections and clearances): a [`BegunTick`] of an older model is
     /// not continued.
     model_generation: u64,
+    /// The last shoot-through's surge (reported in the diagnostics).
+    short_circuit: ShortCircuitEvent,
 }
 
 impl Plant {
@@ -678,6 +710,7 @@ impl Plant {
             trim_point: None,
             hinge_memo: Cell::new(HingeMemo::default()),
             model_generation: 0,
+            short_circuit: ShortCircuitEvent::default(),
         };
         plant.take_sample();
         plant
@@ -725,13 +758,21 @@ impl Plant {
 
     /// Diagnostics at the current state under the drive of the last tick.
     pub fn diagnostics(&self) -> Diagnostics {
-        evaluate(&self.state.x, &self.model, &self.drive).1
+        self.with_event(evaluate(&self.state.x, &self.model, &self.drive).1)
     }
 
     /// Diagnostics at the current state under `inputs`.
     pub fn diagnostics_with(&self, inputs: &Inputs) -> Diagnostics {
         let d = self.drive_for(inputs);
-        evaluate(&self.state.x, &self.model, &d).1
+        self.with_event(evaluate(&self.state.x, &self.model, &d).1)
+    }
+
+    /// `diag` with the plant's last short-circuit event.
+    fn with_event(&self, diag: Diagnostics) -> Diagnostics {
+        Diagnostics {
+            short_circuit: self.short_circuit,
+            ..diag
+        }
     }
 
     /// The drive `inputs` give at the present state.
@@ -746,6 +787,7 @@ impl Plant {
     pub fn begin_tick(&self, inputs: &Inputs) -> BegunTick {
         let drive = self.drive_for(inputs);
         let (rates, diagnostics) = evaluate(&self.state.x, &self.model, &drive);
+        let diagnostics = self.with_event(diagnostics);
         BegunTick {
             inputs: *inputs,
             drive,
@@ -782,12 +824,20 @@ impl Plant {
         &self.state.faults
     }
 
-    /// Injects `fault` with `magnitude` (see [`crate::faults`]); it acts from the next tick on.
+    /// Injects `fault` with `magnitude` (see [`crate::faults`]); it acts from the next tick on. A
+    /// shoot-through in a conducting bridge discharges the DC link at once ([`crate::short_circuit`]).
     pub fn inject(&mut self, fault: PlantFault, magnitude: f64) -> Result<(), FaultError> {
         self.state.faults.insert(fault, magnitude)?;
         let x = &mut self.state.x;
         match fault {
-            PlantFault::InverterShootThrough => self.state.bridge_tripped = true,
+            PlantFault::InverterShootThrough => {
+                if self.drive.bridge_on && !self.state.bridge_tripped {
+                    let ev = sc::desaturation_event(&self.params.inverter, x.v_dc_v);
+                    x.v_dc_v -= ev.charge_c / self.params.dc_bus.capacitance_f;
+                    self.short_circuit = ev;
+                }
+                self.state.bridge_tripped = true;
+            }
             PlantFault::MechanicalJam => self.state.theta_jam_rad = x.theta_el_rad,
             PlantFault::AccumulatorGasLoss => x.acc_gas_abs_pa *= 1.0 - magnitude,
             _ => {}
@@ -799,11 +849,19 @@ impl Plant {
         Ok(())
     }
 
-    /// Clears `fault` (from the next tick on). A gas loss stays lost; a tripped bridge is re-armed.
+    /// Clears `fault` (from the next tick on). A gas loss stays lost; a bridge tripped by a shoot-through or
+    /// by a phase-to-phase short's overcurrent is re-armed with its fault's clearance (unless a shoot-through
+    /// is still present).
     pub fn clear(&mut self, fault: PlantFault) {
         self.state.faults.remove(fault);
-        if fault == PlantFault::InverterShootThrough {
-            self.state.bridge_tripped = false;
+        if matches!(
+            fault,
+            PlantFault::InverterShootThrough | PlantFault::MotorPhaseToPhaseShort
+        ) {
+            self.state.bridge_tripped = self
+                .state
+                .faults
+                .is_active(PlantFault::InverterShootThrough);
         }
         self.model = Model::new(&self.params, &self.state.faults);
         self.model_generation += 1;
@@ -833,7 +891,7 @@ impl Plant {
         );
         self.drive.chopper_on = on;
         self.state.chopper_on = on;
-        if self.model.open_loop.is_some() || (!self.drive.bridge_on && self.model.short_ohm > 0.0) {
+        if self.model.open_loop.is_some() || (!self.drive.bridge_on && self.model.short_active) {
             let u = self.model.open_loop.unwrap_or(U_AB);
             let angle = Angle::new(self.model.motor.p * x.theta_m_rad);
             (x.isd_a, x.isq_a) = self
@@ -877,6 +935,7 @@ impl Plant {
                 self.after_substep();
             }
         }
+        self.state.bridge_tripped |= self.drive.hw_trip;
         let x = &mut self.state.x;
         x.theta_m_rad -= TAU * libm::floor(x.theta_m_rad / TAU);
         self.state.tick += 1;
@@ -907,6 +966,14 @@ impl Plant {
                 continue;
             }
             self.drive.duties = inverter::leg_states(&duties, period_s, 0.5 * (t + b));
+            if self.drive.bridge_on
+                && self
+                    .model
+                    .short_trips(&self.drive.duties, self.state.x.v_dc_v)
+            {
+                self.drive.bridge_on = false;
+                self.drive.hw_trip = true;
+            }
             let steps = libm::ceil(len / h_max).max(1.0) as u32;
             let h = len / f64::from(steps);
             for _ in 0..steps {

@@ -56,7 +56,8 @@ pub struct PlantState {
     pub x: ContinuousState,
     /// Brake chopper on (hysteresis state).
     pub chopper_on: bool,
-    /// Bridge tripped by its shoot-through protection (latched until the fault is cleared).
+    /// Bridge tripped by its shoot-through or overcurrent (desaturation) protection, latched until the fault
+    /// is cleared.
     pub bridge_tripped: bool,
     /// Angle at which a jammed hinge seized, rad.
     pub theta_jam_rad: f64,

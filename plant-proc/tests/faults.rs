@@ -256,6 +256,56 @@ fn shoot_through_trips_the_bridge_until_cleared() {
 }
 
 #[test]
+fn shoot_through_discharges_the_dc_link_until_the_desaturation_turn_off() {
+    // The bridge conducting in the hold: a leg shorts the link, the current rises at E / L_stray to I_sc,
+    // the driver turns it off after t_d; the capacitor loses Q = I_sc (t_d - L I_sc / (2 E)) at once.
+    let p = params();
+    let mut plant = Plant::trimmed(&p, 13.5, 5000.0, 500.0).unwrap();
+    run(&mut plant, 10, hold);
+    let v0 = plant.state().x.v_dc_v;
+    plant.inject(F::InverterShootThrough, 2.0).unwrap();
+    let inv = &p.inverter;
+    let t_r = inv.dc_link_stray_inductance_h * inv.short_circuit_current_a / v0;
+    let q = inv.short_circuit_current_a * (inv.desat_time_s - 0.5 * t_r);
+    let v1 = plant.state().x.v_dc_v;
+    assert!(
+        (v0 - v1 - q / p.dc_bus.capacitance_f).abs() < 1e-9,
+        "{v0} -> {v1}"
+    );
+    assert!(v0 - v1 > 8.0 && v0 - v1 < 10.0, "about 9 V: {}", v0 - v1);
+    let d = plant.diagnostics();
+    assert_eq!(d.short_circuit.peak_a, inv.short_circuit_current_a);
+    assert!((d.short_circuit.charge_c - q).abs() < 1e-15);
+    // A second shoot-through on a tripped bridge draws nothing.
+    plant.clear(F::InverterShootThrough);
+    plant.inject(F::InverterShootThrough, 1.0).unwrap();
+    assert!(plant.state().bridge_tripped);
+    // Not cleared by the run: the source recharges the link, the flag stays.
+    run(&mut plant, 100, hold);
+    assert!((plant.state().x.v_dc_v - v0).abs() < 2.0);
+    assert!(plant.sensors().flags & FLAG_BRIDGE_TRIPPED != 0);
+}
+
+#[test]
+fn bolted_phase_to_phase_short_trips_the_hardware_protection_until_cleared() {
+    let mut plant = Plant::trimmed(&params(), 13.5, 5000.0, 500.0).unwrap();
+    run(&mut plant, 10, hold);
+    plant.inject(F::MotorPhaseToPhaseShort, 0.0).unwrap();
+    run(&mut plant, 1, hold);
+    assert!(
+        plant.state().bridge_tripped,
+        "any leg voltage difference trips"
+    );
+    assert!(plant.sensors().flags & FLAG_BRIDGE_TRIPPED != 0);
+    run(&mut plant, 200, hold);
+    let x = plant.state().x;
+    assert!(x.isd_a.is_finite() && x.isq_a.is_finite() && x.v_dc_v.is_finite());
+    plant.clear(F::MotorPhaseToPhaseShort);
+    run(&mut plant, 1, hold);
+    assert_eq!(plant.sensors().flags & FLAG_BRIDGE_TRIPPED, 0);
+}
+
+#[test]
 fn dc_bus_sag_and_loss() {
     let p = params();
     // Sag 30 %: under the holding load the bus falls to 0.7 E (less the source resistance drop).

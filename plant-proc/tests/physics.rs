@@ -338,3 +338,65 @@ fn no_load_speed_through_the_inverter() {
         x.omega_m_rad_s
     );
 }
+
+/// A phase-to-phase short of `r_ohm` on a motor spun at 10000 rpm, its bridge applying the back-EMF (so
+/// the motor carries no current and the short sees the largest line EMF, 212 V peak, as its leg voltage
+/// difference) until the hardware trip opens it; then the EMF drives the short through the windings.
+/// Returns the bus voltage and the phase-a sensor current every tick, and whether the bridge tripped.
+fn shorted(r_ohm: f64, substeps: u32) -> (Vec<(f64, f64)>, bool) {
+    let mut p = params();
+    p.integrator.substeps_per_tick = substeps;
+    let mut plant = Plant::new(&p).unwrap();
+    let omega = 10000.0 * RPM;
+    plant.continuous_mut().omega_m_rad_s = omega;
+    plant
+        .inject(plant_proc::PlantFault::MotorPhaseToPhaseShort, r_ohm)
+        .unwrap();
+    let emf_q = 4.0 * p.pmsm.km_wb * omega;
+    let mut out = Vec::with_capacity(600);
+    for _ in 0..600 {
+        let [ka, kb, kc] = plant.duties_for_dq_voltage(0.0, emf_q);
+        let u = Inputs {
+            ka,
+            kb,
+            kc,
+            drive_enable: true,
+            motor_speed_override_rad_s: Some(omega),
+            ..Inputs::default()
+        };
+        plant.tick(&u);
+        out.push((plant.state().x.v_dc_v, plant.sensors().phase_current_a_a));
+    }
+    (out, plant.state().bridge_tripped)
+}
+
+#[test]
+fn phase_to_phase_shorts_down_to_bolted_converge_at_the_default_step() {
+    // docs/PARAMETER-RANGES.md: below the hardware trip the short adds at most I_hw / (E C) to the DC
+    // link's pole, so a 10x finer substep changes the result by less than 0.1 %, from a bolted short up.
+    let n = params().integrator.substeps_per_tick;
+    let line_emf_peak = 3.0f64.sqrt() * (2.0f64 / 3.0).sqrt() * 4.0 * 0.0358 * 10000.0 * RPM;
+    for r in [0.0, 1e-3, 0.05, 0.3, 1.0] {
+        let (coarse, tripped) = shorted(r, n);
+        let (fine, tripped_fine) = shorted(r, 10 * n);
+        assert_eq!(tripped, tripped_fine, "R = {r}: same trip");
+        assert_eq!(
+            tripped,
+            line_emf_peak > 600.0 * r,
+            "R = {r}: trips iff the line EMF would drive more than I_hw"
+        );
+        let scale_v = fine.iter().map(|s| s.0).fold(0.0, f64::max);
+        let scale_i = fine.iter().map(|s| s.1.abs()).fold(0.0, f64::max);
+        assert!(scale_i > 10.0, "R = {r}: a real current ({scale_i} A)");
+        let (mut dv, mut di) = (0.0f64, 0.0f64);
+        for (a, b) in coarse.iter().zip(&fine) {
+            assert!(a.0.is_finite() && a.1.is_finite(), "R = {r}: finite");
+            dv = dv.max((a.0 - b.0).abs());
+            di = di.max((a.1 - b.1).abs());
+        }
+        assert!(
+            dv < 1e-3 * scale_v && di < 1e-3 * scale_i,
+            "R = {r}: bus {dv} V, current {di} A of {scale_i} A"
+        );
+    }
+}

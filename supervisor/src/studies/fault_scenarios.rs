@@ -31,7 +31,7 @@ pub const CASES: &[FaultCase] = &[
     FaultCase { kind: "motor_inter_turn_short", magnitude: 0.2, duration_s: None, expect: Tolerated { max_error_deg: 0.1 }, why: "shorted turns brake the rotor; the speed loop fights it" },
     FaultCase { kind: "motor_phase_to_phase_short", magnitude: 0.5, duration_s: None, expect: Trip { layer: "controller", within: 50 }, why: "a low-resistance short: overcurrent expected" },
     FaultCase { kind: "inverter_switch_open", magnitude: 1.0, duration_s: None, expect: Tolerated { max_error_deg: 0.1 }, why: "one switch open: half a phase lost" },
-    FaultCase { kind: "inverter_shoot_through", magnitude: 1.0, duration_s: None, expect: Trip { layer: "controller", within: 2 }, why: "the bridge trips: its status flag trips the controller's plant-flag monitor" },
+    FaultCase { kind: "inverter_shoot_through", magnitude: 1.0, duration_s: None, expect: Trip { layer: "controller", within: 2 }, why: "the leg shorts the DC link until its desaturation protection turns it off (the capacitor loses 9 V at once), then the bridge trips: its status flag trips the controller's plant-flag monitor" },
     FaultCase { kind: "dc_bus_sag", magnitude: 0.3, duration_s: None, expect: Tolerated { max_error_deg: 0.1 }, why: "30 % sag: less voltage headroom, tracking in the hold survives" },
     FaultCase { kind: "dc_bus_loss", magnitude: 1.0, duration_s: None, expect: Trip { layer: "controller", within: 2000 }, why: "the source disconnected: the capacitor alone holds the bus" },
     FaultCase { kind: "brake_chopper_failed", magnitude: 1.0, duration_s: None, expect: Tolerated { max_error_deg: 0.1 }, why: "no regeneration in a hold: nothing to dissipate" },

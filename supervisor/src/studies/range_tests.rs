@@ -3,7 +3,8 @@
 //! stiffest flight corner (sea level, 800 km/h) with a step, and the state stays finite. A parameter whose
 //! stiff term acts only in some condition is run there: the bridge-off decay and the damping orifice after a
 //! loss of command (the safe state), the travel stops with the surface disconnected and a gust pushing it
-//! onto the 30 deg stop, the jam spring with the hinge jammed, the check valves stuck open. The jack's end stops are
+//! onto the 30 deg stop, the jam spring with the hinge jammed, the check valves stuck open, the hardware trip
+//! current with a phase-to-phase short the bridge keeps feeding. The jack's end stops are
 //! reached by no scenario (the travel ends inside the stroke): their ends rest on the analytic estimate of
 //! docs/PARAMETER-RANGES.md.
 
@@ -46,6 +47,9 @@ fn condition(key: &str) -> &'static [(&'static str, f64, f64)] {
         "hydraulic.check_valve_full_flow_m3_s" | "hydraulic.bulk_modulus_pa" => {
             &[("check_valve_stuck_open", 0.2, 1.0)]
         }
+        // A short just above the resistance the trip current opens the bridge for at full duty (E / I_hw):
+        // the bridge keeps feeding it, the DC link carries its stiffest admitted pole.
+        "inverter.hardware_trip_current_a" => &[("motor_phase_to_phase_short", 0.15, 0.37)],
         _ => &[],
     }
 }

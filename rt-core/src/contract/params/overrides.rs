@@ -48,7 +48,17 @@ fn join(prefix: &str, key: &str) -> String {
     }
 }
 
-/// Compares `given` with the `schema` table: unknown keys and wrong types always, missing keys if `complete`.
+/// Keys added after parameter files were first written: a complete file may leave them out (older run
+/// directories), and the field's serde default fills them in.
+const DEFAULTED_KEYS: &[&str] = &[
+    "inverter.hardware_trip_current_a",
+    "inverter.short_circuit_current_a",
+    "inverter.desat_time_s",
+    "inverter.dc_link_stray_inductance_h",
+];
+
+/// Compares `given` with the `schema` table: unknown keys and wrong types always, missing keys if `complete`
+/// (except the [`DEFAULTED_KEYS`]).
 fn check_shape(
     schema: &toml::Table,
     given: &toml::Table,
@@ -73,7 +83,7 @@ fn check_shape(
     }
     if complete {
         for key in schema.keys() {
-            if !given.contains_key(key) {
+            if !given.contains_key(key) && !DEFAULTED_KEYS.contains(&join(prefix, key).as_str()) {
                 return Err(ParamError::MissingKey {
                     path: join(prefix, key),
                 });
@@ -183,6 +193,22 @@ mod tests {
                 path: "jack.rod_mass_kg".into()
             }
         );
+    }
+
+    #[test]
+    fn a_file_without_the_later_keys_loads_with_their_defaults() {
+        // A run directory written before the inverter's short-circuit protection had parameters.
+        let old: String = DEFAULT_TOML
+            .lines()
+            .filter(|l| {
+                !DEFAULTED_KEYS
+                    .iter()
+                    .any(|k| l.starts_with(k.split_once('.').unwrap().1))
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_eq!(old.lines().count() + 4, DEFAULT_TOML.lines().count());
+        assert_eq!(EhaParams::from_toml(&old).unwrap(), EhaParams::nominal());
     }
 
     #[test]

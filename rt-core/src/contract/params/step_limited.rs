@@ -24,6 +24,10 @@ pub const SUBSTEP_S: f64 = 50e-6;
 /// The shortest time constant (1 / |lambda|) a parameter set may put on the plant, s: RK4 at twice
 /// [`SUBSTEP_S`] (2.785 / 100 us = 27 850 1/s).
 pub const MIN_TIME_CONSTANT_S: f64 = 36e-6;
+/// The shortest time constant RK4 is stable on at [`SUBSTEP_S`] (2.785 / 50 us = 55 700 1/s), s: the bound
+/// of the one combination whose members' ranges already sit at [`MIN_TIME_CONSTANT_S`] (the DC link's R C
+/// with the hardware trip current of a phase-to-phase short).
+pub const STABLE_TIME_CONSTANT_S: f64 = 18e-6;
 
 /// Effective bulk modulus. Below 1e8 the oil column is too soft to hold the corner load (tracking fails
 /// from 1.8e7); above, the open check valve's chamber time constant (95 us at 700 MPa) reaches
@@ -82,6 +86,12 @@ pub const BODY_MASS_KG: Range = Range::within(0.5, 1e4);
 pub const TRAVEL_STOP_STIFFNESS_NM_RAD: Range = Range::above(0.0, 5e9);
 /// Elevator travel-stop damping.
 pub const TRAVEL_STOP_DAMPING_NM_S_RAD: Range = Range::within(0.0, 2e5);
+/// The drive's hardware overcurrent (desaturation) trip current. Below it, a phase-to-phase short of
+/// resistance R carries `|dK| E / R <= I_hw`, which adds at most `I_hw / (E C)` to the DC link's pole
+/// `(1 / R_source + 1 / R_chopper) / C`; the end keeps the sum inside [`MIN_TIME_CONSTANT_S`] at the
+/// defaults (767 A would reach it). With other DC-link values the combination is checked against RK4's
+/// own limit, [`STABLE_TIME_CONSTANT_S`] (see [`EhaParams::check_step_limited_combinations`]).
+pub const HARDWARE_TRIP_CURRENT_A: Range = Range::above(0.0, 750.0);
 /// Jammed hinge spring (fault model).
 pub const JAM_STIFFNESS_NM_RAD: Range = Range::above(0.0, 5e9);
 /// Jammed hinge damper (fault model).
@@ -115,6 +125,7 @@ pub const ALL: &[(&str, Range)] = &[
     ("pmsm.lq_h", INDUCTANCE_H),
     ("pmsm.ra_ohm", RA_OHM),
     ("inverter.off_state_decay_ohm", OFF_STATE_DECAY_OHM),
+    ("inverter.hardware_trip_current_a", HARDWARE_TRIP_CURRENT_A),
     ("dc_bus.capacitance_f", CAPACITANCE_F),
     ("dc_bus.source_resistance_ohm", SOURCE_RESISTANCE_OHM),
     ("linkage.stiffness_n_m", LINKAGE_STIFFNESS_N_M),
@@ -146,7 +157,12 @@ impl EhaParams {
     ///   relaxes with `V / (n beta G)`, n = 2 for a conductance between the chambers, 1 into one chamber (the
     ///   check valves at full opening, `G = Q_full / p_full_open`; the relief valves over their band);
     /// - the bridge-off current decay `L / (Ra + r_off)` on the smaller of Ld, Lq;
-    /// - the DC link's `R_source C` and `R_chopper C`.
+    /// - the DC link's `R_source C` and `R_chopper C`;
+    /// - the DC link's pole with a phase-to-phase short just below the hardware trip,
+    ///   `(1 / R_source + 1 / R_chopper) / C + I_hw / (E C)` at the source voltage E, against
+    ///   [`STABLE_TIME_CONSTANT_S`]: the source's R C alone may sit at the 36 us rule (0.08 ohm x 470 uF =
+    ///   37.6 us), so the short's share is held to RK4's stability, not to the margin (at the defaults the
+    ///   sum is 37.8 us, inside the rule).
     pub(super) fn check_step_limited_combinations(&self) -> Result<(), ParamError> {
         let tau_min = MIN_TIME_CONSTANT_S;
         let us = |t: f64| t * 1e6;
@@ -226,6 +242,22 @@ impl EhaParams {
                 )));
             }
         }
+        let i_hw = self.inverter.hardware_trip_current_a;
+        let e = d.source_voltage_v;
+        let c = d.capacitance_f;
+        let pole =
+            (1.0 / d.source_resistance_ohm + 1.0 / d.chopper_resistance_ohm) / c + i_hw / (e * c);
+        if pole * STABLE_TIME_CONSTANT_S > 1.0 {
+            return Err(ParamError::Inconsistent(format!(
+                "the DC link's pole with a phase-to-phase short at inverter.hardware_trip_current_a = {i_hw} A, \
+                 (1 / dc_bus.source_resistance_ohm + 1 / dc_bus.chopper_resistance_ohm) / dc_bus.capacitance_f \
+                 + I_hw / (dc_bus.source_voltage_v x dc_bus.capacitance_f), is a time constant of {:.1} us, \
+                 below the {:.0} us RK4 holds at the default step (lower the trip current; \
+                 docs/PARAMETER-RANGES.md)",
+                us(1.0 / pole),
+                us(STABLE_TIME_CONSTANT_S)
+            )));
+        }
         Ok(())
     }
 }
@@ -279,6 +311,13 @@ mod tests {
             .unwrap_err();
         assert!(
             e.to_string().contains("dc_bus.source_resistance_ohm"),
+            "{e}"
+        );
+        let e = d
+            .with_overrides("[dc_bus]\nsource_voltage_v = 28.0\n")
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("inverter.hardware_trip_current_a"),
             "{e}"
         );
     }
