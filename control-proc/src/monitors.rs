@@ -324,7 +324,7 @@ pub const MONITOR_TABLE: [MonitorDoc; CONDITION_COUNT] = [
     },
     MonitorDoc {
         code: FaultCode::HydraulicFlow,
-        threshold: "low-passed (10 ms) HP-chamber volume-balance residual above `interlock.flow_gap_max_m3_s` (3e-5 m3/s) + `interlock.flow_leak_factor_max` (20) x G_nom x |dp|; inhibited with the mode valve not fully active, above 0.9 x the relief crack, within 1 mm of an end stop, and for 50 ms after start, a latch, a reset or a stale sample",
+        threshold: "low-passed (10 ms) HP-chamber volume-balance residual above `interlock.flow_gap_max_m3_s` (3e-5 m3/s) + `interlock.flow_leak_factor_max` (20) x G_nom x abs(dp); inhibited with the mode valve not fully active, above 0.9 x the relief crack, within 1 mm of an end stop, and for 50 ms after start, a latch, a reset or a gap of `stale_sample_ticks` between fresh samples",
         reason: "oil leaves the high-pressure chamber that neither the motion, the compression nor the nominal leakages take: a relief valve stuck open or cracking below the working pressure, a check valve stuck open, a burst leak",
         covers: &[
             "relief_valve_stuck_open",
@@ -533,7 +533,8 @@ pub struct MonitorConfig {
     /// Time constant of the residual's first-order low-pass, s.
     pub flow_filter_s: f64,
     /// Fresh samples the flow check waits after an inhibit (the mode valve not fully active, near the
-    /// relief's crack or an end stop, start-up, a latch or a reset, a sample that did not advance).
+    /// relief's crack or an end stop, start-up, a latch or a reset, `stale_ticks` or more between two fresh
+    /// samples). A sample that did not advance is not checked; the next fresh one balances the gap.
     pub flow_inhibit_ticks: u32,
     /// The flow check is inhibited with the jack this close to an end stop, m.
     pub flow_end_stop_margin_m: f64,
@@ -849,13 +850,13 @@ impl Monitors {
         let (mut jack_rate, mut speed_rate, mut angle_rate, mut elev_rate) =
             (false, false, false, false);
         let mut flow = false;
-        if !fresh {
-            self.flow_hold = self.cfg.flow_inhibit_ticks;
-        } else {
-            let dt = self
-                .prev
-                .map_or(self.period_s, |p| (s.tick - p.tick) as f64 * self.period_s);
-            flow = self.flow_check(self.prev, s, dt, valve_commanded_active);
+        // A sample that did not advance is not checked (nothing new to balance); the next fresh one
+        // balances the whole gap, unless the gap reached the stale-sample count: then the check restarts.
+        if fresh {
+            let gap = self.prev.map_or(u64::MAX, |p| s.tick - p.tick);
+            let prev = self.prev.filter(|_| gap < u64::from(self.cfg.stale_ticks));
+            let dt = gap.min(u64::from(self.cfg.stale_ticks)) as f64 * self.period_s;
+            flow = self.flow_check(prev, s, dt, valve_commanded_active);
         }
         let c = &self.cfg;
         if let (true, Some(p)) = (fresh, self.prev) {
@@ -1119,6 +1120,12 @@ mod tests {
             first_latch(5000, |k| hydraulic(k, 0.0, |_| 350e5, 2e-4)),
             None
         );
+        // Every third sample repeated (real-time jitter): the check balances the gaps, still trips.
+        let jittery =
+            |extra| move |k: u64| hydraulic(k - u64::from(k % 3 == 2), 0.1, |_| 40e5, extra);
+        assert_eq!(first_latch(5000, jittery(0.0)), None);
+        let l = first_latch(5000, jittery(2e-4)).expect("trips");
+        assert_eq!(l.code, FaultCode::HydraulicFlow);
     }
 
     #[test]
