@@ -1,7 +1,7 @@
 # Shared by slurm.sh and parallel.sh (sourced): the campaigns they run, the unsharded reference run, the
 # comparison of a merged result with it, and the wall-clock figures they print.
 
-# The campaigns: the built-in catalogue (38 entries) and the built-in Monte Carlo at 200 draws.
+# The campaigns: the built-in catalogue (42 entries) and the built-in Monte Carlo at 200 draws.
 CAMPAIGNS="catalogue mc200"
 
 # eha on PATH: $EHA_BIN (the release binary the test gives) or the repository's target/release.

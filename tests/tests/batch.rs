@@ -103,7 +103,7 @@ fn rows(dir: &Path) -> (serde_json::Value, Vec<serde_json::Value>) {
 
 /// Each campaign's merged result equals its unsharded one, with the entries it should have.
 fn merged_equal_unsharded(work: &Path, prefix: &str, log: &str) {
-    for (campaign, entries) in [("catalogue", 38), ("mc200", 200)] {
+    for (campaign, entries) in [("catalogue", 42), ("mc200", 200)] {
         let whole = rows(&work.join(format!("whole-{campaign}")));
         let merged = rows(&work.join(format!("{prefix}-{campaign}/merged")));
         assert_eq!(whole.1.len(), entries, "{campaign}: entries\n{log}");
