@@ -5,7 +5,7 @@
 //! | name | magnitude | effect |
 //! |---|---|---|
 //! | `motor_phase_open` | phase 1 = a, 2 = b, 3 = c | that phase carries no current (loop model of the other two) |
-//! | `motor_inter_turn_short` | fraction of phase a's turns, (0, 1] | shorted turns through `faults.inter_turn_short_resistance_ohm` brake the rotor |
+//! | `motor_inter_turn_short` | fraction of phase a's turns, (0, 1] | shorted turns through `faults.inter_turn_short_resistance_ohm` brake the rotor: an R-L loop with its current as a state where its time constant is at least 36 us (at the defaults `sigma` >= 0.111; the catalogue's 0.2: 108 us), quasi-static below (`crate::pmsm`) |
 //! | `motor_phase_to_phase_short` | resistance of the short a-b, ohm, [0, 1e4] (0: bolted) | bridge on: the inverter feeds the short (sensors and bus see it) until its current `|dK| E / R` would exceed `inverter.hardware_trip_current_a`, when the hardware overcurrent protection trips the bridge (latched until cleared); bridge off: the EMF drives a braking current through it |
 //! | `inverter_switch_open` | switch 1..6 = a high, a low, b high, b low, c high, c low | that switch never conducts (its diode still does) |
 //! | `inverter_shoot_through` | leg 1..3 | a conducting bridge's leg shorts the DC link until the desaturation protection turns it off (one-shot surge, [`crate::short_circuit`]); the bridge trips (all switches open, latched until cleared) |

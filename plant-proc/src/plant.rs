@@ -22,7 +22,7 @@ use crate::inverter;
 use crate::jack::Jack;
 use crate::linkage::Linkage;
 use crate::park::{self, Angle};
-use crate::pmsm::Motor;
+use crate::pmsm::{inter_turn_is_dynamic, Motor};
 use crate::pump::Pump;
 use crate::sensors::{SensorSample, SensorTruth, Sensors, FLAG_BRIDGE_TRIPPED, FLAG_CHOPPER_ON};
 use crate::short_circuit::{self as sc, ShortCircuitEvent};
@@ -165,6 +165,11 @@ pub(crate) struct Model {
     pub hw_trip_a: f64,
     pub inter_turn_sigma: f64,
     pub inter_turn_rf_ohm: f64,
+    /// `faults.inter_turn_loop_inductance_h`, H.
+    pub inter_turn_l_loop_h: f64,
+    /// The inter-turn short's loop current is integrated (`ContinuousState::i_f_a`); otherwise it is taken
+    /// quasi-statically (see [`crate::pmsm`]).
+    pub inter_turn_dynamic: bool,
     pub source_v: f64,
     pub source_r_ohm: f64,
     pub source_connected: bool,
@@ -225,6 +230,7 @@ impl Model {
         } else {
             None
         };
+        let inter_turn_sigma = f.get(F::MotorInterTurnShort).unwrap_or(0.0);
         Model {
             motor: Motor::new(&p.pmsm),
             pump: Pump::new(&p.pump, f.get(F::PumpLeakageGrowth).unwrap_or(1.0)),
@@ -254,8 +260,15 @@ impl Model {
             short_active: f.is_active(F::MotorPhaseToPhaseShort),
             short_ohm: f.get(F::MotorPhaseToPhaseShort).unwrap_or(0.0),
             hw_trip_a: p.inverter.hardware_trip_current_a,
-            inter_turn_sigma: f.get(F::MotorInterTurnShort).unwrap_or(0.0),
+            inter_turn_sigma,
             inter_turn_rf_ohm: p.faults.inter_turn_short_resistance_ohm,
+            inter_turn_l_loop_h: p.faults.inter_turn_loop_inductance_h,
+            inter_turn_dynamic: inter_turn_is_dynamic(
+                inter_turn_sigma,
+                p.pmsm.ra_ohm,
+                p.faults.inter_turn_short_resistance_ohm,
+                p.faults.inter_turn_loop_inductance_h,
+            ),
             source_v: p.dc_bus.source_voltage_v * (1.0 - f.get(F::DcBusSag).unwrap_or(0.0)),
             source_r_ohm: p.dc_bus.source_resistance_ohm,
             source_connected: !f.is_active(F::DcBusLoss),
@@ -553,10 +566,25 @@ pub(crate) fn evaluate(
 
     // --- Motor torque balance (eq. 3-4).
     let cem = mo.torque_nm(x.isd_a, x.isq_a);
-    let short_drag = if m.inter_turn_sigma > 0.0 {
-        mo.inter_turn_short_torque_nm(m.inter_turn_sigma, m.inter_turn_rf_ohm, &angle, omega_m)
+    let (short_drag, di_f) = if m.inter_turn_dynamic {
+        let sigma = m.inter_turn_sigma;
+        (
+            mo.inter_turn_drag_nm(sigma, &angle, x.i_f_a),
+            mo.inter_turn_loop_current_rate(
+                sigma,
+                m.inter_turn_rf_ohm,
+                m.inter_turn_l_loop_h,
+                &angle,
+                omega_m,
+                x.i_f_a,
+            ),
+        )
+    } else if m.inter_turn_sigma > 0.0 {
+        let drag =
+            mo.inter_turn_short_torque_nm(m.inter_turn_sigma, m.inter_turn_rf_ohm, &angle, omega_m);
+        (drag, 0.0)
     } else {
-        0.0
+        (0.0, 0.0)
     };
     let domega = if d.omega_imposed.is_some() {
         0.0
@@ -615,6 +643,7 @@ pub(crate) fn evaluate(
         v_rod_m_s: a_rod,
         theta_el_rad: x.omega_el_rad_s,
         omega_el_rad_s: alpha,
+        i_f_a: di_f,
     };
     let diag = Diagnostics {
         cem_nm: cem,
@@ -825,7 +854,8 @@ impl Plant {
     }
 
     /// Injects `fault` with `magnitude` (see [`crate::faults`]); it acts from the next tick on. A
-    /// shoot-through in a conducting bridge discharges the DC link at once ([`crate::short_circuit`]).
+    /// shoot-through in a conducting bridge discharges the DC link at once ([`crate::short_circuit`]); an
+    /// inter-turn short's loop current starts from 0.
     pub fn inject(&mut self, fault: PlantFault, magnitude: f64) -> Result<(), FaultError> {
         self.state.faults.insert(fault, magnitude)?;
         let x = &mut self.state.x;
@@ -840,6 +870,7 @@ impl Plant {
             }
             PlantFault::MechanicalJam => self.state.theta_jam_rad = x.theta_el_rad,
             PlantFault::AccumulatorGasLoss => x.acc_gas_abs_pa *= 1.0 - magnitude,
+            PlantFault::MotorInterTurnShort => x.i_f_a = 0.0,
             _ => {}
         }
         self.state.sensors.on_inject(fault, self.time_s());
@@ -851,9 +882,12 @@ impl Plant {
 
     /// Clears `fault` (from the next tick on). A gas loss stays lost; a bridge tripped by a shoot-through or
     /// by a phase-to-phase short's overcurrent is re-armed with its fault's clearance (unless a shoot-through
-    /// is still present).
+    /// is still present); an inter-turn short's loop current returns to 0.
     pub fn clear(&mut self, fault: PlantFault) {
         self.state.faults.remove(fault);
+        if fault == PlantFault::MotorInterTurnShort {
+            self.state.x.i_f_a = 0.0;
+        }
         if matches!(
             fault,
             PlantFault::InverterShootThrough | PlantFault::MotorPhaseToPhaseShort

@@ -10,15 +10,47 @@
 //! the third phase carrying nothing) the stator current is confined to one direction `u` of abc space
 //! (`u = (1, -1, 0)/sqrt 2` for phase c open): the current is `i_u u`, and projecting the stator voltage
 //! equation on `u` gives one loop equation, [`loop_current_rates`]. The dq currents stay the state; they are
-//! re-projected on the line after each substep so round-off cannot leave it. An inter-turn short of a fraction
-//! `sigma` of phase a through `Rf` is modelled quasi-statically ([`inter_turn_short_torque_nm`]): the shorted
-//! turns carry `i_f = sigma e_a / (sigma Ra + Rf)` and brake the rotor with `sigma e_a i_f / Omega`; the loop's
-//! own inductance and its coupling with the healthy turns are neglected (its time constant is well below
-//! the electrical period at speed).
+//! re-projected on the line after each substep so round-off cannot leave it.
+//!
+//! An inter-turn short of a fraction `sigma` of phase a's turns through a contact resistance `Rf` is a lumped
+//! R-L loop, a first approximation (the turn-fault models of the literature, e.g. B.-G. Gu, J.-H. Choi and
+//! I.-S. Jung, "Development and Analysis of Interturn Short Fault Model of PMSMs With Series and Parallel
+//! Winding Connections", IEEE, April 2014, also keep the shorted section's flux coupling with the healthy
+//! windings, a fourth-order model; this one keeps the section's own loop only): the shorted turns carry the
+//! loop current `i_f`, driven by their share of phase a's back-EMF `sigma e_a`, through their own resistance
+//! `sigma Ra`, the contact `Rf` and their inductance `L_f = sigma^2 L_loop` (`L_loop`:
+//! `faults.inter_turn_loop_inductance_h`, the whole phase winding's self inductance as a section sees it):
+//!
+//! `L_f di_f/dt = sigma e_a - (sigma Ra + Rf) i_f` ([`Motor::inter_turn_loop_current_rate`]),
+//!
+//! and brake the rotor with the power they dissipate, `T = sigma e_a i_f / Omega = sigma k_a i_f`
+//! ([`Motor::inter_turn_drag_nm`], no division by the speed). The stator's reaction to the loop current (its
+//! mutual coupling into isd, isq, the flux the shorted turns take from the healthy ones) is neglected: the
+//! dq currents do not see the loop. When the loop's time constant `tau_f = L_f / (sigma Ra + Rf)` is below
+//! the step rule's 36 us (`rt_core::contract::params::step_limited::MIN_TIME_CONSTANT_S`; at the default
+//! `Rf` = 0.05 ohm, `sigma` below 0.111) the integrator would not carry it, and the singular-perturbation
+//! limit `L_f -> 0` is taken instead: `i_f = sigma e_a / (sigma Ra + Rf)` algebraically, the drag
+//! [`Motor::inter_turn_short_torque_nm`] ([`inter_turn_is_dynamic`] decides). At constant speed the dynamic
+//! loop's mean drag is the quasi-static one divided by `1 + (p Omega tau_f)^2`.
 
 use crate::park::{abc_to_dq, Angle, SQRT_2_3};
 use crate::smooth;
+use rt_core::contract::params::step_limited::MIN_TIME_CONSTANT_S;
 use rt_core::contract::params::PmsmParams;
+
+/// The time constant of an inter-turn short's loop, s: `tau_f = sigma^2 L_loop / (sigma Ra + Rf)`.
+#[inline]
+pub fn inter_turn_time_constant_s(sigma: f64, ra_ohm: f64, rf_ohm: f64, l_loop_h: f64) -> f64 {
+    sigma * sigma * l_loop_h / (sigma * ra_ohm + rf_ohm)
+}
+
+/// Whether an inter-turn short's loop is integrated (its time constant is at least the step rule's
+/// [`MIN_TIME_CONSTANT_S`]); otherwise its current is the quasi-static (singular-perturbation) value.
+#[inline]
+pub fn inter_turn_is_dynamic(sigma: f64, ra_ohm: f64, rf_ohm: f64, l_loop_h: f64) -> bool {
+    sigma > 0.0
+        && inter_turn_time_constant_s(sigma, ra_ohm, rf_ohm, l_loop_h) >= MIN_TIME_CONSTANT_S
+}
 
 /// The motor's constants, precomputed for the inner loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,9 +172,33 @@ impl Motor {
         -SQRT_2_3 * self.p * self.km_wb * s
     }
 
-    /// Drag of an inter-turn short of a fraction `sigma` of phase a through `rf_ohm`, N m (a load torque,
-    /// same sign as `omega`): `sigma^2 k_a^2 Omega / (sigma Ra + Rf)`. Its mean over a turn is half the peak:
-    /// the drag pulsates at twice the electrical frequency.
+    /// `di_f/dt` of an inter-turn short's loop, A/s: `(sigma e_a - (sigma Ra + Rf) i_f) / (sigma^2 L_loop)`
+    /// (see the module doc; `sigma > 0`).
+    #[inline]
+    pub fn inter_turn_loop_current_rate(
+        &self,
+        sigma: f64,
+        rf_ohm: f64,
+        l_loop_h: f64,
+        angle: &Angle,
+        omega_m_rad_s: f64,
+        i_f_a: f64,
+    ) -> f64 {
+        let e = sigma * self.phase_a_emf_constant(angle) * omega_m_rad_s;
+        (e - (sigma * self.ra_ohm + rf_ohm) * i_f_a) / (sigma * sigma * l_loop_h)
+    }
+
+    /// Drag of an inter-turn short's loop current `i_f_a`, N m (a load torque): the power `sigma e_a i_f`
+    /// over the speed, written `sigma k_a i_f`.
+    #[inline]
+    pub fn inter_turn_drag_nm(&self, sigma: f64, angle: &Angle, i_f_a: f64) -> f64 {
+        sigma * self.phase_a_emf_constant(angle) * i_f_a
+    }
+
+    /// Quasi-static drag of an inter-turn short of a fraction `sigma` of phase a through `rf_ohm`, N m (a
+    /// load torque, same sign as `omega`): `sigma^2 k_a^2 Omega / (sigma Ra + Rf)`, the loop's inductance
+    /// neglected (the limit of [`Motor::inter_turn_drag_nm`] as `tau_f -> 0`). Its mean over a turn is half
+    /// the peak: the drag pulsates at twice the electrical frequency.
     #[inline]
     pub fn inter_turn_short_torque_nm(
         &self,
@@ -284,6 +340,28 @@ mod tests {
         // The phase-c current of a loop current is zero.
         let i = dq_to_abc(ud * i_u, uq * i_u, &angle);
         assert!(i[2].abs() < 1e-12 && (i[0] + i[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn inter_turn_loop_at_its_quasi_static_current_gives_the_quasi_static_drag() {
+        // The loop's rate vanishes at i_f = sigma e_a / (sigma Ra + Rf), whatever L_loop, and its drag there
+        // is the quasi-static formula.
+        let m = motor();
+        let (sigma, rf, omega) = (0.2, 0.05, 700.0);
+        for theta in [0.3, 1.2, 2.0, 4.4] {
+            let angle = Angle::new(theta);
+            let i_qs = sigma * m.phase_a_emf_constant(&angle) * omega / (sigma * m.ra_ohm + rf);
+            let rate = m.inter_turn_loop_current_rate(sigma, rf, 1e-4, &angle, omega, i_qs);
+            assert!(rate.abs() < 1e-9 * i_qs.abs() / 1e-4, "{rate}");
+            let qs = m.inter_turn_short_torque_nm(sigma, rf, &angle, omega);
+            assert!((m.inter_turn_drag_nm(sigma, &angle, i_qs) - qs).abs() < 1e-12 * qs.abs());
+        }
+        // The switch: sigma = 0.2 at the defaults is dynamic (108 us), 0.1 quasi-static (30 us).
+        let l = 2.0 / 3.0 * m.ld_h;
+        assert!((inter_turn_time_constant_s(0.2, m.ra_ohm, rf, l) - 107.5e-6).abs() < 0.1e-6);
+        assert!(inter_turn_is_dynamic(0.2, m.ra_ohm, rf, l));
+        assert!(!inter_turn_is_dynamic(0.1, m.ra_ohm, rf, l));
+        assert!(!inter_turn_is_dynamic(0.0, m.ra_ohm, rf, l));
     }
 
     #[test]

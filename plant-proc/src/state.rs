@@ -39,6 +39,9 @@ crate::state_vector! {
         pub theta_el_rad,
         /// Elevator rate, rad/s.
         pub omega_el_rad_s,
+        /// Current of an inter-turn short's loop (the shorted turns of phase a and the contact), A; 0 with
+        /// no such fault or when its loop is fast enough to be taken quasi-statically (`crate::pmsm`).
+        pub i_f_a,
     }
 }
 

@@ -220,6 +220,7 @@ pub fn solve(
         v_rod_m_s: 0.0,
         theta_el_rad: theta,
         omega_el_rad_s: 0.0,
+        i_f_a: 0.0,
     };
     let point = TrimPoint {
         deflection_rad: theta,

@@ -400,3 +400,196 @@ fn phase_to_phase_shorts_down_to_bolted_converge_at_the_default_step() {
         );
     }
 }
+
+/// An inter-turn short of `sigma` at the imposed speed `omega` (bridge off): the plant just after the
+/// injection, and the inputs that hold the speed.
+fn inter_turn(p: &EhaParams, sigma: f64, omega: f64) -> (Plant, Inputs) {
+    let mut plant = Plant::new(p).unwrap();
+    let u = Inputs {
+        drive_enable: false,
+        motor_speed_override_rad_s: Some(omega),
+        ..Inputs::default()
+    };
+    plant.tick(&u);
+    plant
+        .inject(plant_proc::PlantFault::MotorInterTurnShort, sigma)
+        .unwrap();
+    (plant, u)
+}
+
+/// The inter-turn loop's constants at the defaults: (phase-a EMF constant amplitude sqrt(2/3) p km, loop
+/// resistance sigma Ra + Rf, loop inductance sigma^2 (2/3) Ld).
+fn inter_turn_loop(sigma: f64) -> (f64, f64, f64) {
+    let k = (2.0f64 / 3.0).sqrt() * 4.0 * 0.0358;
+    (k, sigma * 0.06 + 0.05, sigma * sigma * 2.0 / 3.0 * 0.25e-3)
+}
+
+/// Mean drag over one electrical period of exactly `n` ticks, after `settle` ticks, at imposed speed.
+fn mean_inter_turn_drag(sigma: f64, n: usize, settle: usize) -> (f64, f64) {
+    let p = params();
+    let omega_e = TAU / (n as f64 * p.integrator.tick_s());
+    let omega = omega_e / 4.0;
+    let (mut plant, u) = inter_turn(&p, sigma, omega);
+    run(&mut plant, settle, |_| u);
+    let mut sum = 0.0;
+    for _ in 0..n {
+        plant.tick(&u);
+        sum += plant.diagnostics().short_drag_nm;
+    }
+    (sum / n as f64, omega)
+}
+
+#[test]
+fn inter_turn_loop_in_steady_state_gives_the_quasi_static_drag() {
+    // The loop's steady state at constant speed: i_f = sigma e_a / Z, mean drag
+    // sigma^2 k^2 Omega R / 2 / (R^2 + (p Omega L_f)^2), the quasi-static sigma^2 k^2 Omega / (2 R) divided
+    // by 1 + (p Omega tau_f)^2. Where p Omega tau_f < 0.022 (sigma = 0.2 at 188 rpm: 0.008) that is the
+    // quasi-static drag within 0.1 %; at 3000 rpm the reactance shows and the formula with it holds.
+    for sigma in [0.2, 0.5, 1.0] {
+        let (k, r, l) = inter_turn_loop(sigma);
+        let tau = l / r;
+        for n in [800usize, 50] {
+            let (mean, omega) = mean_inter_turn_drag(sigma, n, 300 + (50.0 * tau / 1e-4) as usize);
+            let quasi_static = sigma * sigma * k * k * omega / (2.0 * r);
+            let x = 4.0 * omega * tau;
+            let dynamic = quasi_static / (1.0 + x * x);
+            eprintln!(
+                "sigma {sigma}, {omega:.1} rad/s, p Omega tau_f {x:.4}: mean {mean:.6} N m, formula {:.4} %, quasi-static {:.4} %",
+                100.0 * (mean / dynamic - 1.0),
+                100.0 * (mean / quasi_static - 1.0)
+            );
+            assert!(
+                (mean - dynamic).abs() < 1e-3 * dynamic,
+                "sigma {sigma}, {omega} rad/s: {mean} vs {dynamic} N m"
+            );
+            if x * x < 5e-4 {
+                assert!(
+                    (mean - quasi_static).abs() < 1e-3 * quasi_static,
+                    "sigma {sigma}: {mean} vs quasi-static {quasi_static} N m"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn inter_turn_loop_responds_to_the_injection_with_its_time_constant() {
+    // i_f - i_ss decays as exp(-t / tau_f), i_ss the steady sinusoid -E / |Z| sin(theta_e - phi).
+    let p = params();
+    let sigma = 0.2;
+    let (k, r, l) = inter_turn_loop(sigma);
+    let tau = l / r;
+    let omega = 3000.0 * RPM;
+    let (mut plant, u) = inter_turn(&p, sigma, omega);
+    let x = 4.0 * omega * l;
+    let (z, phi) = ((r * r + x * x).sqrt(), (x / r).atan());
+    let i_ss = |theta_m: f64| -sigma * k * omega / z * (4.0 * theta_m - phi).sin();
+    let t0 = plant.time_s();
+    let d0 = plant.state().x.i_f_a - i_ss(plant.state().x.theta_m_rad);
+    let mut transient = Vec::new();
+    for _ in 0..4 {
+        plant.tick(&u);
+        let x = &plant.state().x;
+        transient.push((plant.time_s() - t0, x.i_f_a - i_ss(x.theta_m_rad)));
+    }
+    assert!(d0.abs() > 1.0, "a real transient: {d0} A");
+    for &(t, d) in &transient {
+        let tau_seen = -t / (d / d0).ln();
+        eprintln!("t {t:.4e} s: tau_f seen {tau_seen:.4e} s, expected {tau:.4e} s");
+        assert!(
+            (tau_seen - tau).abs() < 0.02 * tau,
+            "at {t} s: tau {tau_seen} s vs {tau} s"
+        );
+    }
+}
+
+/// Loop current and drag, per tick, of an inter-turn short of `sigma` at 10 000 rpm for 20 ms.
+fn inter_turn_run(sigma: f64, substeps: u32) -> Vec<(f64, f64)> {
+    let mut p = params();
+    p.integrator.substeps_per_tick = substeps;
+    let (mut plant, u) = inter_turn(&p, sigma, 10000.0 * RPM);
+    (0..200)
+        .map(|_| {
+            plant.tick(&u);
+            (plant.state().x.i_f_a, plant.diagnostics().short_drag_nm)
+        })
+        .collect()
+}
+
+#[test]
+fn inter_turn_loop_converges_at_the_default_step() {
+    // A 10x finer substep changes the loop current and the drag by < 0.1 % of their peaks from the
+    // catalogue's sigma = 0.2 (tau_f = 108 us) up; at the dynamic range's start (sigma = 0.12, tau_f = 42 us,
+    // just above the 36 us switch) by < 0.5 % (0.30 %): stable, not as accurate.
+    let n = params().integrator.substeps_per_tick;
+    for (sigma, tol) in [(0.2, 1e-3), (0.5, 1e-3), (1.0, 1e-3), (0.12, 5e-3)] {
+        let coarse = inter_turn_run(sigma, n);
+        let fine = inter_turn_run(sigma, 10 * n);
+        let scale_i = fine.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
+        let scale_t = fine.iter().map(|s| s.1.abs()).fold(0.0, f64::max);
+        assert!(
+            scale_i > 10.0,
+            "sigma {sigma}: a real current ({scale_i} A)"
+        );
+        let (mut di, mut dt) = (0.0f64, 0.0f64);
+        for (a, b) in coarse.iter().zip(&fine) {
+            di = di.max((a.0 - b.0).abs());
+            dt = dt.max((a.1 - b.1).abs());
+        }
+        eprintln!(
+            "sigma {sigma}: i_f {:.4} % of {scale_i:.1} A, drag {:.4} % of {scale_t:.3} N m",
+            100.0 * di / scale_i,
+            100.0 * dt / scale_t
+        );
+        assert!(
+            di < tol * scale_i && dt < tol * scale_t,
+            "sigma {sigma}: i_f {di} A of {scale_i} A, drag {dt} N m of {scale_t} N m"
+        );
+    }
+}
+
+#[test]
+fn inter_turn_loop_balances_its_energy() {
+    // Over 5 ms from the injection at 3000 rpm: the EMF's work on the loop = its Joule losses + the change
+    // of its magnetic energy. A 10 us tick samples the integrands finely enough for the trapezoidal rule.
+    let mut p = params();
+    p.integrator.tick_period_ns = 10_000;
+    p.integrator.substeps_per_tick = 1;
+    let sigma = 0.3;
+    let (k, r, l) = inter_turn_loop(sigma);
+    let omega = 3000.0 * RPM;
+    let (mut plant, u) = inter_turn(&p, sigma, omega);
+    let h = p.integrator.tick_s();
+    let sample = |plant: &Plant| {
+        let x = &plant.state().x;
+        let e = -sigma * k * (4.0 * x.theta_m_rad).sin() * omega;
+        (e * x.i_f_a, r * x.i_f_a * x.i_f_a, x.i_f_a)
+    };
+    let (mut work, mut loss) = (0.0, 0.0);
+    let mut prev = sample(&plant);
+    let i0 = prev.2;
+    for _ in 0..500 {
+        plant.tick(&u);
+        let s = sample(&plant);
+        work += 0.5 * h * (prev.0 + s.0);
+        loss += 0.5 * h * (prev.1 + s.1);
+        prev = s;
+    }
+    let stored = 0.5 * l * (prev.2 * prev.2 - i0 * i0);
+    eprintln!(
+        "work {work:.6e} J, losses {loss:.6e} J, stored {stored:.6e} J, residual {:.4} %",
+        100.0 * (work - loss - stored) / work
+    );
+    assert!(work > 0.0);
+    assert!(
+        (work - loss - stored).abs() < 5e-3 * work,
+        "work {work} J, losses {loss} J, stored {stored} J"
+    );
+    // The drag's work on the shaft is the same power: drag x Omega = sigma e_a i_f.
+    let d = plant.diagnostics().short_drag_nm * omega;
+    assert!(
+        (d - prev.0).abs() <= 1e-9 * prev.0.abs().max(1.0),
+        "{d} vs {}",
+        prev.0
+    );
+}

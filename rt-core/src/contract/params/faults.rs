@@ -11,8 +11,18 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields)]
 pub struct FaultModelParams {
     pub inter_turn_short_resistance_ohm: f64,
+    /// Self inductance of the whole phase winding as a shorted section sees it, H: a section of a fraction
+    /// `sigma` of the turns has `sigma^2` of it. Older parameter files leave it out.
+    #[serde(default = "default_inter_turn_loop_inductance_h")]
+    pub inter_turn_loop_inductance_h: f64,
     pub jam_stiffness_nm_rad: f64,
     pub jam_damping_nm_s_rad: f64,
+}
+
+/// (2/3) of the default `pmsm.ld_h` (0.25 mH): the per-phase self inductance of a machine whose mutual
+/// inductance between phases is half its self inductance with the opposite sign, `L_d = L_self + L_self / 2`.
+fn default_inter_turn_loop_inductance_h() -> f64 {
+    2.0 / 3.0 * 0.25e-3
 }
 
 impl FaultModelParams {
@@ -23,6 +33,11 @@ impl FaultModelParams {
             "faults.inter_turn_short_resistance_ohm",
             f.inter_turn_short_resistance_ohm,
             Range::above(1e-4, 1e3),
+        )?;
+        check(
+            "faults.inter_turn_loop_inductance_h",
+            f.inter_turn_loop_inductance_h,
+            Range::above(0.0, 1.0),
         )?;
         check(
             "faults.jam_stiffness_nm_rad",

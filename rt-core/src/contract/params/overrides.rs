@@ -55,6 +55,7 @@ const DEFAULTED_KEYS: &[&str] = &[
     "inverter.short_circuit_current_a",
     "inverter.desat_time_s",
     "inverter.dc_link_stray_inductance_h",
+    "faults.inter_turn_loop_inductance_h",
 ];
 
 /// Compares `given` with the `schema` table: unknown keys and wrong types always, missing keys if `complete`
@@ -197,7 +198,8 @@ mod tests {
 
     #[test]
     fn a_file_without_the_later_keys_loads_with_their_defaults() {
-        // A run directory written before the inverter's short-circuit protection had parameters.
+        // A run directory written before the inverter's short-circuit protection and the inter-turn loop had
+        // parameters.
         let old: String = DEFAULT_TOML
             .lines()
             .filter(|l| {
@@ -207,7 +209,10 @@ mod tests {
             })
             .map(|l| format!("{l}\n"))
             .collect();
-        assert_eq!(old.lines().count() + 4, DEFAULT_TOML.lines().count());
+        assert_eq!(
+            old.lines().count() + DEFAULTED_KEYS.len(),
+            DEFAULT_TOML.lines().count()
+        );
         assert_eq!(EhaParams::from_toml(&old).unwrap(), EhaParams::nominal());
     }
 
