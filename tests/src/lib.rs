@@ -277,6 +277,47 @@ pub fn spawn_run(scenario: &str, dir: &Path) -> (ChildGuard, serde_json::Value) 
     (g, serde_json::from_str(&text).expect("pids.json is JSON"))
 }
 
+/// The harness of a supervisor hang: starts `eha run SCENARIO --mode realtime --json --out DIR` (release
+/// binary, output discarded) with the harness's variable set, waits for its `pids.json`, stops the
+/// supervisor at `t_s` on the run's time base and resumes it `duration_s` later, then waits (bounded by
+/// `timeout`) for the run to end. Returns how it ended and the pids; a run that does not end is killed (by
+/// pid, through the guard) and the test fails.
+pub fn run_with_supervisor_hang(
+    scenario: &str,
+    dir: &Path,
+    t_s: f64,
+    duration_s: f64,
+    timeout: Duration,
+) -> (ExitStatus, rt_core::process::hang_harness::RunPids) {
+    use rt_core::process::hang_harness::{await_pids, hang, HARNESS_ENV};
+    let mut g = ChildGuard::spawn(
+        Command::new(release_bin("eha"))
+            .args(["run", scenario, "--mode", "realtime", "--json", "--out"])
+            .arg(dir)
+            .env(HARNESS_ENV, "1")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null()),
+    )
+    .expect("eha run starts");
+    let pids = await_pids(dir, Duration::from_secs(60), || {
+        matches!(g.child_mut().try_wait(), Ok(None))
+    })
+    .expect("the run started");
+    let tick = (t_s * 1e9 / pids.period_ns as f64).round() as u64;
+    hang(
+        pids.supervisor,
+        &pids,
+        tick,
+        (duration_s * 1e9).round() as u64,
+    )
+    .expect("the supervisor stopped and resumed");
+    let status = g
+        .wait_timeout(timeout)
+        .expect("waitable")
+        .unwrap_or_else(|| panic!("the run ended within {timeout:?} of the hang"));
+    (status, pids)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -555,3 +555,39 @@ fn bad_campaigns_exit_2_with_one_line() {
         );
     }
 }
+
+#[test]
+fn hang_campaign_detects_every_hang_as_declared_in_process() {
+    // The built-in hang campaign is meant for real time; its logical twins run in process.
+    let tmp = TempDir::new_in(&std::env::temp_dir(), "eha-campaign-hang").unwrap();
+    let dir = tmp.path().join("hang");
+    let out = eha(
+        &[
+            "run",
+            "hang",
+            "--mode",
+            "in-process",
+            "--jobs",
+            "2",
+            "--fail-on",
+            "missed",
+            "--fail-on",
+            "unexpected",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}{}", out.stdout, out.stderr);
+    let results = json(dir.join("results.json"));
+    let rows = results["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 16);
+    for r in rows {
+        assert_eq!(r["outcome"], "detected", "every hang detected: {r}");
+        assert_eq!(r["expectation"], "met", "{r}");
+        let layer = if r["fault"] == "plant_hang" {
+            "controller"
+        } else {
+            "plant"
+        };
+        assert_eq!(r["layer"], layer, "{r}");
+    }
+}

@@ -629,6 +629,29 @@ mod tests {
     }
 
     #[test]
+    fn a_hang_needs_its_duration_and_the_plant_s_needs_re_anchor() {
+        let lim = Limits::from_params(&EhaParams::nominal(), &["plant_hang", "supervisor_hang"]);
+        for kind in ["plant_hang", "supervisor_hang"] {
+            let text = format!(
+                "name = \"x\"\nduration_s = 1.0\n[[faults]]\nt_s = 0.5\nkind = \"{kind}\"\n"
+            );
+            let e = Scenario::from_toml(&text, &lim).unwrap_err().to_string();
+            assert!(
+                e.contains("`faults[0].duration_s`") && e.contains(kind) && e.contains("valid"),
+                "{e}"
+            );
+            assert!(Scenario::from_toml(&format!("{text}duration_s = 0.1\n"), &lim).is_ok());
+        }
+        let text = "name = \"x\"\nduration_s = 1.0\n[timing]\nplant_stall_policy = \"catch-up\"\n\
+                    [[faults]]\nt_s = 0.5\nkind = \"plant_hang\"\nduration_s = 0.1\n";
+        let e = Scenario::from_toml(text, &lim).unwrap_err().to_string();
+        assert!(
+            e.contains("`timing.plant_stall_policy`") && e.contains("re-anchor"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn a_type_error_names_its_path_line_and_range() {
         let text = "name = \"x\"\nduration_s = \"3s\"\n";
         let e = Scenario::from_toml(text, &limits())

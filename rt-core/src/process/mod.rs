@@ -3,9 +3,11 @@
 //!
 //! - [`watch`]: the processes' watch of the supervisor, one [`WatchDecision`] per look.
 //! - [`status`]: the status a process publishes, its record ring and its allocation counts ([`StatusOut`]).
+//! - [`hang_harness`]: the harness side of a supervisor hang (stop and resume the supervisor at a tick).
 //! - [`error`]: why the code around the loop failed ([`ProcessError`]).
 
 pub mod error;
+pub mod hang_harness;
 pub mod status;
 pub mod watch;
 

@@ -138,6 +138,20 @@ pub struct Delivered {
     pub target: String,
 }
 
+/// A gap in the supervisor's own looks (a look more than [`STALL_GAP_NS`] after the previous): it was
+/// stopped (a `supervisor_hang`, which the harness that injects it delivers) or its host stalled it. The
+/// resumed supervisor records what it found.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SupervisorStall {
+    /// The plant's tick at the last look before the gap, and at the first after it.
+    pub from_tick: u64,
+    pub to_tick: u64,
+    pub ms: f64,
+}
+
+/// A look this much later than the previous one means the supervisor itself was stalled.
+pub const STALL_GAP_NS: u64 = 5_000_000;
+
 /// A signal to deliver at a tick.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
@@ -170,6 +184,12 @@ pub struct Guard {
     fault_wall: Vec<(u64, u64)>,
     pub word: InterlockV1,
     prev_look_ns: u64,
+    /// The plant's tick at the previous look.
+    prev_look_tick: u64,
+    /// The plan's supervisor hangs not yet found (a gap in the looks covering one is its delivery).
+    supervisor_hangs: Vec<PlannedFault>,
+    /// Every gap in the looks (the supervisor stopped or stalled), in order.
+    pub stalls: Vec<SupervisorStall>,
     /// The plant's status tick at each look that saw its stall counter move (host stalls).
     pub stall_ticks: Vec<u64>,
     /// (child, reason) detections recorded and not yet re-armed.
@@ -184,21 +204,33 @@ pub struct Guard {
 impl Guard {
     pub fn new(policy: &InterlockPolicy, plan: &ProcessFaultPlan, period_ns: u64) -> Guard {
         let mut pending = Vec::new();
+        let mut supervisor_hangs = Vec::new();
         for f in plan.faults() {
             let (sig, child) = match f.kind {
                 ProcessFaultKind::ControllerKill => (libc::SIGKILL, Some(CONTROL)),
                 ProcessFaultKind::PlantKill => (libc::SIGKILL, Some(PLANT)),
                 ProcessFaultKind::SupervisorKill => (libc::SIGKILL, None),
-                ProcessFaultKind::ControllerHang => {
+                ProcessFaultKind::ControllerHang | ProcessFaultKind::PlantHang => {
+                    let child = if f.kind == ProcessFaultKind::PlantHang {
+                        PLANT
+                    } else {
+                        CONTROL
+                    };
                     if f.end != u64::MAX {
                         pending.push(Pending {
                             tick: f.end,
                             fault: *f,
                             signal: libc::SIGCONT,
-                            child: Some(CONTROL),
+                            child: Some(child),
                         });
                     }
-                    (libc::SIGSTOP, Some(CONTROL))
+                    (libc::SIGSTOP, Some(child))
+                }
+                ProcessFaultKind::SupervisorHang => {
+                    // A stopped supervisor cannot resume itself: the harness delivers it, the resumed
+                    // supervisor records it (see `look`).
+                    supervisor_hangs.push(*f);
+                    continue;
                 }
                 _ => continue,
             };
@@ -233,6 +265,9 @@ impl Guard {
             fault_wall: Vec::new(),
             word: InterlockV1::default(),
             prev_look_ns: 0,
+            prev_look_tick: 0,
+            supervisor_hangs,
+            stalls: Vec::new(),
             stall_ticks: Vec::new(),
             recorded: Vec::new(),
             reported: Vec::new(),
@@ -335,11 +370,13 @@ impl Guard {
         // A look much later than planned: the supervisor itself was stalled (so was everyone, most likely).
         // Heartbeats are not held against the children for that time.
         let gap = now_ns.saturating_sub(self.prev_look_ns);
-        self.prev_look_ns = now_ns;
-        if gap > 5_000_000 {
-            self.beats.excuse(now_ns);
-        }
         let plant = status[PLANT].copied().unwrap_or_default();
+        if gap > STALL_GAP_NS {
+            self.beats.excuse(now_ns);
+            self.found_stall(gap, now_ns, &plant);
+        }
+        self.prev_look_ns = now_ns;
+        self.prev_look_tick = self.tick_at(now_ns, &plant);
         if plant.stalls != self.last_stalls {
             self.last_stalls = plant.stalls;
             self.stall_seen_ns = now_ns;
@@ -457,6 +494,35 @@ impl Guard {
             self.word.reset_seq += 1;
         }
         latched_now
+    }
+
+    /// A gap of `gap` ns in the looks, ending now: recorded, and if it covers a planned supervisor hang,
+    /// recorded as that hang's delivery (SIGSTOP at the gap's first tick, SIGCONT at its last).
+    fn found_stall(&mut self, gap: u64, now_ns: u64, plant: &StatusV3) {
+        let stall = SupervisorStall {
+            from_tick: self.prev_look_tick,
+            to_tick: self.tick_at(now_ns, plant),
+            ms: gap as f64 * 1e-6,
+        };
+        self.stalls.push(stall);
+        let Some(i) = self
+            .supervisor_hangs
+            .iter()
+            .position(|f| f.tick <= stall.to_tick)
+        else {
+            return;
+        };
+        let f = self.supervisor_hangs.remove(i);
+        for (signal, delivered_tick) in [("SIGSTOP", stall.from_tick), ("SIGCONT", stall.to_tick)] {
+            self.delivered.push(Delivered {
+                kind: f.kind.name().to_string(),
+                tick: if signal == "SIGSTOP" { f.tick } else { f.end },
+                delivered_tick,
+                signal: signal.into(),
+                target: "supervisor".into(),
+            });
+        }
+        self.fault_wall.push((f.tick, self.prev_look_ns));
     }
 
     fn clear(&mut self) {

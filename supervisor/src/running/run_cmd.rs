@@ -22,7 +22,7 @@ use plant_proc::side::{PlantSide, PLANT_COLUMNS};
 use rt_core::contract::channels::RunId;
 use rt_core::contract::params::EhaParams;
 use rt_core::contract::payloads::{StatusV3, SupervisorCommand};
-use rt_core::contract::process_faults::ProcessFaultPlan;
+use rt_core::contract::process_faults::{ProcessFaultKind, ProcessFaultPlan};
 use rt_core::contract::run_config::{Placement, RunConfig, RunMode, TrimBits};
 use rt_core::contract::scenario::Scenario;
 use rt_core::exec::clock::{Clock, MonotonicClock};
@@ -126,6 +126,28 @@ pub struct LoopView<'a> {
     pub rows: u64,
 }
 
+/// A real-time `supervisor_hang` needs a harness to stop and resume the supervisor (a stopped process
+/// cannot resume itself); without one (no [`HARNESS_ENV`] in the environment) the run is refused.
+///
+/// [`HARNESS_ENV`]: rt_core::process::hang_harness::HARNESS_ENV
+fn refuse_unharnessed_supervisor_hang(l: &Loaded, mode: RunMode) -> Result<(), CliError> {
+    use rt_core::process::hang_harness::HARNESS_ENV;
+    let hang = l.scenario.faults.iter().position(|f| {
+        ProcessFaultKind::from_name(&f.kind) == Some(ProcessFaultKind::SupervisorHang)
+    });
+    match hang {
+        Some(i) if mode == RunMode::Realtime && std::env::var_os(HARNESS_ENV).is_none() => {
+            Err(CliError::invalid(format!(
+                "{}: faults[{i}].kind: supervisor_hang in real time needs the harness that stops and \
+                 resumes the supervisor (`eha campaign run`, or a test that sets {HARNESS_ENV}); run it \
+                 --mode in-process or lockstep, or through `eha campaign run`",
+                l.source
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// `eha run`.
 pub fn run(args: &RunArgs) -> CliResult {
     let l = load_at(args.scenario.as_deref(), args.rate.period_ns()?)?;
@@ -135,6 +157,7 @@ pub fn run(args: &RunArgs) -> CliResult {
 /// `eha run` of an already loaded scenario, with `hooks`.
 pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
     let opts = RunOptions::parse(args)?;
+    refuse_unharnessed_supervisor_hang(&l, opts.mode)?;
     let junit = args.junit.claim(args.out.as_deref())?;
     let mut l = l;
     let timing = resolve_timing(&mut l)?;
@@ -171,7 +194,14 @@ pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
 
     pm_qos_guard.refresh();
     let [plant_pid, control_pid] = children.pids();
-    // Written once both processes are ready: a tool that waits for it finds a run that is starting.
+    let writer = trace_writer(args, hooks, &timing, &dir)?;
+    let merger = Merger::new(timing.period_ns);
+
+    ports.word.command = SupervisorCommand::Run.as_u32();
+    ports.word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
+    ports.publish();
+    // Written once both processes are ready and the start is set: a tool that waits for it finds a run
+    // that is starting, and its time base (the harness of a supervisor hang sleeps to a tick's time).
     write_file(
         &dir,
         "pids.json",
@@ -180,15 +210,11 @@ pub fn run_with(args: &RunArgs, l: Loaded, hooks: &mut RunHooks) -> CliResult {
             "plant": plant_pid,
             "control": control_pid,
             "run_id": files.run_id.as_str(),
+            "anchor_ns": ports.word.anchor_ns,
+            "period_ns": timing.period_ns,
         })
         .to_string(),
     )?;
-    let writer = trace_writer(args, hooks, &timing, &dir)?;
-    let merger = Merger::new(timing.period_ns);
-
-    ports.word.command = SupervisorCommand::Run.as_u32();
-    ports.word.anchor_ns = MonotonicClock.now_ns() + START_LEAD_NS;
-    ports.publish();
     // The supervisor layer of the interlock, and the process faults it delivers. Lockstep: the
     // supervisor's wall-clock deadlines are off (docs/DESIGN.md section 2); the twins act in the processes.
     let plan = ProcessFaultPlan::from_scenario(&l.scenario, timing.period_ns)

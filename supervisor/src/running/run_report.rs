@@ -146,8 +146,17 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
             "plant": loop_histograms(dir, "plant"),
             "control": loop_histograms(dir, "control"),
         },
+        // The supervisor's own stops and stalls its resumed self found (real time).
+        "supervisor_stalls": &guard.stalls,
     });
-    if counts.rows != timing.ticks {
+    // The processes lost the supervisor: they went safe and exited, as designed (docs/DESIGN.md section 4),
+    // so the records end early.
+    let supervisor_lost = merger
+        .seen
+        .plant_trips
+        .iter()
+        .any(|t| t.1 == rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32());
+    if counts.rows != timing.ticks && !supervisor_lost {
         report.failures.push(format!(
             "the records hold {} of {} ticks (a process ended early: {}; {})",
             counts.rows, timing.ticks, exit.plant, exit.control
@@ -195,16 +204,32 @@ fn realtime_events(
     use rt_core::contract::payloads::{InterlockLayer, InterlockReason};
     let n = u64::from(l.scenario.interlock.watchdog_ticks_at(timing.period_ns));
     let window = 2 * n;
+    // When the supervisor stopped: in real time the gap its resumed self found (a supervisor hang), else
+    // the plan's tick.
+    let supervisor_stopped = guard
+        .and_then(|g| {
+            g.delivered
+                .iter()
+                .find(|d| d.target == "supervisor" && d.signal == "SIGSTOP")
+                .map(|d| d.delivered_tick)
+        })
+        .or_else(|| {
+            plan.supervisor_stopped_at(rt_core::contract::interlock::ms_to_ticks(
+                l.scenario.interlock.supervisor_deadline_ms,
+                timing.period_ns,
+            ))
+        });
     let mut out = Vec::new();
     {
         for &(k, code) in &seen.plant_trips {
             let Some(reason) = InterlockReason::from_u32(code) else {
                 continue;
             };
-            let fault_tick = if reason == InterlockReason::PlantWatchdog {
-                k + 1 - n
-            } else {
-                k
+            let fault_tick = match reason {
+                InterlockReason::PlantWatchdog => k + 1 - n,
+                // The supervisor stopped (killed, or hung past the deadline): from then, not from the trip.
+                InterlockReason::SupervisorLost => supervisor_stopped.unwrap_or(k),
+                _ => k,
             };
             let t = Trip {
                 reason,

@@ -329,8 +329,8 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
         .map_err(|err| CliError::infra(format!("{}: {err}", scenario_file.display())))?;
     let exe = std::env::current_exe()
         .map_err(|err| CliError::infra(format!("cannot find this executable: {err}")))?;
-    let out = Command::new(exe)
-        .arg("run")
+    let mut cmd = Command::new(exe);
+    cmd.arg("run")
         .arg(&scenario_file)
         .arg("--mode")
         .arg(plan.mode.name())
@@ -339,9 +339,14 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
         .arg("--json")
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .output()
-        .map_err(|err| CliError::infra(format!("cannot start eha run: {err}")))?;
+        .stderr(Stdio::piped());
+    let hangs = supervisor_hangs(&e.loaded.scenario, plan.mode);
+    let out = if hangs.is_empty() {
+        cmd.output()
+    } else {
+        run_with_hangs(&mut cmd, &dir, &hangs)
+    }
+    .map_err(|err| CliError::infra(format!("cannot start eha run: {err}")))?;
     let code = out.status.code();
     if !matches!(code, Some(0) | Some(1)) {
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -365,6 +370,47 @@ fn run_child_entry(e: &Entry, plan: &RunPlan<'_>) -> Result<Row, CliError> {
         (Ok(r), Ok(d)) => row_of(e, &e.loaded, &r, &d, plan, name),
         (Err(err), _) | (_, Err(err)) => error_row(e, name, &format!("run directory: {err}")),
     })
+}
+
+/// A real-time entry's supervisor hangs (start s, duration s): this runner is their harness.
+fn supervisor_hangs(s: &rt_core::contract::scenario::Scenario, mode: Mode) -> Vec<(f64, f64)> {
+    use rt_core::contract::process_faults::ProcessFaultKind;
+    if mode != Mode::Realtime {
+        return Vec::new();
+    }
+    let mut v: Vec<(f64, f64)> = s
+        .faults
+        .iter()
+        .filter(|f| ProcessFaultKind::from_name(&f.kind) == Some(ProcessFaultKind::SupervisorHang))
+        .map(|f| (f.t_s, f.duration_s.unwrap_or(0.0)))
+        .collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    v
+}
+
+/// `eha run` with the harness of its supervisor hangs: started, its `pids.json` awaited, its supervisor
+/// stopped at each hang's tick and resumed after the duration, then waited for. A hang that cannot be
+/// delivered leaves the run to end as it does (its report says what the supervisor found).
+fn run_with_hangs(
+    cmd: &mut Command,
+    dir: &Path,
+    hangs: &[(f64, f64)],
+) -> std::io::Result<std::process::Output> {
+    use rt_core::process::hang_harness::{await_pids, hang, HARNESS_ENV};
+    let mut child = cmd.env(HARNESS_ENV, "1").spawn()?;
+    let pids = await_pids(dir, std::time::Duration::from_secs(60), || {
+        matches!(child.try_wait(), Ok(None))
+    });
+    if let Ok(p) = pids {
+        for &(t_s, d_s) in hangs {
+            let tick = rt_core::contract::scenario::tick_of(t_s, p.period_ns);
+            let ns = (d_s * 1e9).round() as u64;
+            if hang(p.supervisor, &p, tick, ns).is_err() {
+                break;
+            }
+        }
+    }
+    child.wait_with_output()
 }
 
 fn base_row(e: &Entry, run_dir: String) -> Row {

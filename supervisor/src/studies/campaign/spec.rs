@@ -21,6 +21,7 @@ pub const BUILTINS: &[(&str, &str)] = &[
         "catalogue",
         include_str!("../../../campaigns/catalogue.toml"),
     ),
+    ("hang", include_str!("../../../campaigns/hang.toml")),
     ("kill", include_str!("../../../campaigns/kill.toml")),
     (
         "montecarlo",
