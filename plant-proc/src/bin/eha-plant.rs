@@ -183,6 +183,10 @@ fn plant_tick(
 }
 
 /// y_k out, then the controller released (`sample-ready`), unless the scenario drops y_k.
+/// A late wake of at least this long is the plant's own stall to its supervisor watch: the supervisor's
+/// own stall rule (a look 5 ms late, `supervisor/src/running/guard.rs`), from the other side.
+const OWN_STALL_EXCUSE_NS: u64 = 5_000_000;
+
 fn publish_sample(
     side: &PlantSide,
     ports: &mut Ports,
@@ -298,7 +302,10 @@ fn run_realtime(
     ports.status.start_loop();
     while let Some(tick) = exec.next_tick() {
         let k = tick.index;
-        if tick.wake_latency_ns >= cfg.period_ns {
+        // A wake late enough that the host may have frozen the supervisor too is not held against it; a
+        // shorter one is not (at 10 kHz on a loaded host such wakes come every few ms, and excusing each
+        // would hold off the watch forever: a stopped supervisor would never be seen).
+        if tick.wake_latency_ns >= OWN_STALL_EXCUSE_NS.max(cfg.period_ns) {
             late_until = MonotonicClock.now_ns();
         }
         if let Some(left) = leaving {

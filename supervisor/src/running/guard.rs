@@ -369,14 +369,8 @@ impl Guard {
     pub fn look(&mut self, now_ns: u64, status: [Option<&StatusV3>; 2], exited: [bool; 2]) -> bool {
         // A look much later than planned: the supervisor itself was stalled (so was everyone, most likely).
         // Heartbeats are not held against the children for that time.
-        let gap = now_ns.saturating_sub(self.prev_look_ns);
         let plant = status[PLANT].copied().unwrap_or_default();
-        if gap > STALL_GAP_NS {
-            self.beats.excuse(now_ns);
-            self.found_stall(gap, now_ns, &plant);
-        }
-        self.prev_look_ns = now_ns;
-        self.prev_look_tick = self.tick_at(now_ns, &plant);
+        self.note_gap(now_ns, &plant);
         if plant.stalls != self.last_stalls {
             self.last_stalls = plant.stalls;
             self.stall_seen_ns = now_ns;
@@ -494,6 +488,20 @@ impl Guard {
             self.word.reset_seq += 1;
         }
         latched_now
+    }
+
+    /// The supervisor's own stall, if the look at `now_ns` comes more than [`STALL_GAP_NS`] after the
+    /// previous one: heartbeats are not held against the children for it, and it is recorded. Also called
+    /// once after the loop (the children may both have ended while the supervisor was stopped, so that no
+    /// look follows its resume).
+    pub fn note_gap(&mut self, now_ns: u64, plant: &StatusV3) {
+        let gap = now_ns.saturating_sub(self.prev_look_ns);
+        if gap > STALL_GAP_NS {
+            self.beats.excuse(now_ns);
+            self.found_stall(gap, now_ns, plant);
+        }
+        self.prev_look_ns = now_ns;
+        self.prev_look_tick = self.tick_at(now_ns, plant);
     }
 
     /// A gap of `gap` ns in the looks, ending now: recorded, and if it covers a planned supervisor hang,

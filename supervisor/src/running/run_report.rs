@@ -69,7 +69,16 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
         interrupted,
     } = end;
     let counts = merger.counts();
+    // The controller's latch as its records show it; one latched on a tick it skipped (a stale sample from
+    // skipped ticks, as a hung plant's twin makes in lockstep) has no row of its own, so its tick is the
+    // one its final status holds.
     let trip = merger.controller_trip.and_then(|(tick, code)| {
+        let skipped = final_control.fault_code == u32::from(code) && final_control.trip_tick < tick;
+        let tick = if skipped {
+            final_control.trip_tick
+        } else {
+            tick
+        };
         control_proc::FaultCode::from_code(code).map(|code| ControllerTrip { code, tick })
     });
     // Late ticks: every tick the plant applied anything but u_{k-1}.
@@ -149,13 +158,15 @@ pub(super) fn assemble(end: RunEnd<'_>) -> Result<(RunReport, SimRun), CliError>
         // The supervisor's own stops and stalls its resumed self found (real time).
         "supervisor_stalls": &guard.stalls,
     });
-    // The processes lost the supervisor: they went safe and exited, as designed (docs/DESIGN.md section 4),
-    // so the records end early.
+    // The processes lost the supervisor (their watch tripped, or the supervisor found itself stopped by a
+    // supervisor hang): they went safe and exited, as designed (docs/DESIGN.md section 4), so the records
+    // end early.
     let supervisor_lost = merger
         .seen
         .plant_trips
         .iter()
-        .any(|t| t.1 == rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32());
+        .any(|t| t.1 == rt_core::contract::payloads::InterlockReason::SupervisorLost.as_u32())
+        || guard.delivered.iter().any(|d| d.target == "supervisor");
     if counts.rows != timing.ticks && !supervisor_lost {
         report.failures.push(format!(
             "the records hold {} of {} ticks (a process ended early: {}; {})",

@@ -337,6 +337,9 @@ impl Session {
             latency::baseline::sleep_until_ns(due.unwrap_or(next));
         }
         let wall_s = wall0.elapsed().as_secs_f64();
+        if realtime {
+            guard.note_gap(MonotonicClock.now_ns(), &latest[PLANT].unwrap_or_default());
+        }
         plant_ring.drain(|r| merger.push_plant(r));
         control_ring.drain(|r| merger.push_control(r));
         merger.emit(true, |row| {
