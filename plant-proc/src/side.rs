@@ -690,7 +690,7 @@ impl PlantSide {
             self.next_fault += 1;
         }
         // Every tick since the last call (one, unless the plant was hung): a clear due while hung applies now.
-        let after = std::mem::replace(&mut self.faults_through, Some(k));
+        let after = self.faults_through.replace(k);
         for f in &self.schedule[..self.next_fault] {
             if f.clear_tick
                 .is_some_and(|c| c <= k && after.is_none_or(|a| c > a))
