@@ -76,7 +76,7 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
     let results = json(a.join("results.json"));
     let rows = results["rows"].as_array().unwrap();
     let kinds: Vec<&str> = rows.iter().map(|r| r["fault"].as_str().unwrap()).collect();
-    assert_eq!(rows.len(), 38, "one entry per fault kind of the catalogue");
+    assert_eq!(rows.len(), 40, "one entry per fault kind of the catalogue");
     for k in [
         "pump_leakage_growth",
         "controller_kill",
@@ -195,7 +195,7 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
     for (dir, jobs) in [(&a, 2), (&b, 1)] {
         let t = &json(dir.join("results.json"))["throughput"];
         assert_eq!(t["jobs"], jobs, "{t}");
-        assert_eq!(t["entries"], 38, "{t}");
+        assert_eq!(t["entries"], 40, "{t}");
         assert!(["threaded", "inline"].contains(&t["recorder"].as_str().unwrap()));
         assert!(t["entries_per_s"].as_f64().unwrap() > 0.0, "{t}");
         assert!(t["peak_rss_bytes"].as_u64().unwrap() > 0, "{t}");
@@ -214,7 +214,7 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
         let out = eha(&["run", "catalogue", "--jobs", "2", "--shard", shard], dir);
         assert_eq!(out.status.code(), Some(0), "{shard}: {}", out.stderr);
         let info = json(dir.join("shard.json"));
-        assert_eq!(info["entries_total"], 38);
+        assert_eq!(info["entries_total"], 40);
         assert_eq!(info["shard"][1], 2);
     }
     let m = tmp.path().join("merged");
