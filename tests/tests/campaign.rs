@@ -217,12 +217,10 @@ fn catalogue_with_two_jobs_is_reproducible_and_shards_merge() {
     assert_eq!(storm["outcome"], "detected", "{storm}");
     assert_eq!(storm["layer"], "supervisor", "{storm}");
     assert_eq!(storm["expectation"], "met", "{storm}");
-    // A process fault must be detected; a plant fault may be tolerated.
+    // Each kind declares one outcome: a process fault must be detected; a phase open is tolerated by
+    // design.
     assert_eq!(of("controller_kill")["expected_outcomes"], "detected");
-    assert_eq!(
-        of("motor_phase_open")["expected_outcomes"],
-        "detected|tolerated"
-    );
+    assert_eq!(of("motor_phase_open")["expected_outcomes"], "tolerated");
     let count = |k: &str, v: &str| rows.iter().filter(|r| r[k] == v).count();
     let (missed, not_met) = (count("outcome", "missed"), count("expectation", "not_met"));
     let csv_header = std::fs::read_to_string(a.join("results.csv")).unwrap();

@@ -361,8 +361,8 @@ fn the_catalogue_has_one_testcase_per_entry_and_fails_its_not_met_rows() {
     let suite = read_junit(&xml);
     let results = json(&dir.join("results.json"));
     let rows = results["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 38);
-    assert_eq!(suite.tests, 38);
+    assert_eq!(rows.len(), 42);
+    assert_eq!(suite.tests, 42);
     assert_eq!(suite.name, "catalogue");
     assert_eq!(suite.props["campaign"], "catalogue");
     assert_eq!(

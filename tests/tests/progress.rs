@@ -1,5 +1,5 @@
 //! Progress on stderr, on the release `eha`: `eha campaign run catalogue --jobs 2 --json` keeps stdout one
-//! JSON object and writes JSON progress lines to stderr whose counts rise to 38/38; without `--json` the
+//! JSON object and writes JSON progress lines to stderr whose counts rise to 42/42; without `--json` the
 //! lines are text (`eha campaign: N/M entries (P %), F failures, ...`), one per 10 % and a last at M/M;
 //! `--quiet` leaves stderr empty; on a terminal (`script`) a bar is drawn instead; a sim stays silent
 //! unless it lasts over 2 s of wall time (then its lines end at 100 %). Elapsed times and ETAs are read,
@@ -94,7 +94,7 @@ fn campaign_progress_is_on_stderr_and_json_stdout_is_unchanged() {
         counts.push((p["done"].as_u64().unwrap(), p["total"].as_u64().unwrap()));
         failures.push(p["failures"].as_u64().unwrap());
     }
-    assert_rising_to(&counts, 38, &out.stderr);
+    assert_rising_to(&counts, 42, &out.stderr);
     assert!(failures.windows(2).all(|w| w[0] <= w[1]), "{}", out.stderr);
     // The last line's failures are the entries not as expected or in error.
     let rows: Value = serde_json::from_str(
