@@ -1182,18 +1182,22 @@ mod tests {
                 "{e}"
             );
         }
-        // The catalogue: process and timing faults must be detected, the others detected or tolerated.
+        // The catalogue declares one outcome per kind: process and timing faults must be detected, the
+        // others detected or tolerated (which one, the kind's group says).
         let cat = load("catalogue", None).unwrap();
         for e in &cat.entries {
             let kind = e.fault.as_ref().unwrap().kind.as_str();
             let process =
                 rt_core::contract::process_faults::ProcessFaultKind::from_name(kind).is_some();
-            let want: &[&str] = if process {
-                &["detected"]
+            assert_eq!(e.expect.len(), 1, "{kind}: {:?}", e.expect);
+            if process {
+                assert_eq!(e.expect, ["detected"], "{kind}");
             } else {
-                &DEFAULT_FAULT_EXPECT
-            };
-            assert_eq!(e.expect, want, "{kind}");
+                assert!(
+                    DEFAULT_FAULT_EXPECT.contains(&e.expect[0].as_str()),
+                    "{kind}"
+                );
+            }
         }
     }
 
