@@ -477,7 +477,7 @@ fn resume_continues_an_interrupted_shard(tmp: &Path, finished: &Path) {
         let kept = partial.lines().count() - 1;
         assert!(
             out.stdout
-                .contains(&format!("resuming: {kept} of 20 entries had finished")),
+                .contains(&format!("resuming: {kept} of 21 entries had finished")),
             "{kept} rows journaled: {}",
             out.stdout
         );
