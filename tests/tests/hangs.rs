@@ -110,9 +110,15 @@ fn plant_hang_is_caught_by_the_stale_sample_monitor_and_the_heartbeat_deadline()
         );
         let ev = events(&rep);
         let delivered = &rep["faults"][0];
-        let stopped = delivered["effective_tick"]
+        // From the scheduled tick: the supervisor's own deadline counts from it, the SIGSTOP may land a
+        // tick or two later (`effective_tick`).
+        let stopped = delivered["scheduled_tick"]
             .as_u64()
             .unwrap_or_else(|| panic!("{delivered}"));
+        assert!(
+            delivered["effective_tick"].as_u64() >= Some(stopped),
+            "{delivered}"
+        );
         // The hang is detected at or after the SIGSTOP: the controller's stale sample (or the
         // supervisor's process-fault from its report) and, past 100 ms, the supervisor's heartbeat
         // deadline. A stall of this host may have tripped a layer earlier (attributed to it), which then
